@@ -1,0 +1,89 @@
+"""``tipover`` command line.
+
+``tipover analyze TRAJECTORY [--system F] [--params F] [--nominal first|max|VALUE]
+[--out TIMELINE.csv|.parquet] [--summary SUMMARY.json]``
+
+Defaults: the built-in Roberta P80.800 on Adept Lynx and its approximate reference
+parameters.  Without ``--summary`` the summary JSON goes to stdout.  Bad input: exit code 2
+and one line on stderr saying what is wrong and where; never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+EXIT_INPUT = 2
+
+
+def _nominal(text: str) -> str | float:
+    if text in ("first", "max"):
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected first, max or a positive number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"a nominal value must be positive, got {text}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tipover", description="Tip-over review for mobile manipulators.")
+    sub = p.add_subparsers(dest="command", required=True)
+    a = sub.add_parser("analyze", help="base wrench and MHS timeline of a standing platform")
+    a.add_argument("trajectory", help="CSV (t,q1..qn[,qd..][,qdd..]) or ROS 2 JointTrajectory JSON")
+    a.add_argument("--system", help="system JSON (default: built-in Roberta P80.800 on Adept Lynx)")
+    a.add_argument("--params", help="parameter JSON (default: built-in approximate reference set)")
+    a.add_argument("--nominal", type=_nominal, default="first", help="alpha_nom: first, max or a value")
+    a.add_argument("--out", help="timeline file (.csv, or .parquet)")
+    a.add_argument("--summary", help="summary JSON file (default: print to stdout)")
+    return p
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    from core.analysis import AnalysisOptions, analyze
+    from core.parameters import load_parameters
+    from core.system import load_system
+    from core.timeline_io import write_summary, write_timeline
+    from core.trajectory import read_trajectory
+
+    system = load_system(args.system)
+    params = load_parameters(args.params, system)
+    traj = read_trajectory(args.trajectory, n_joints=system.n_joints, joint_names=system.joint_names)
+    result = analyze(system, params, traj, AnalysisOptions(nominal=args.nominal))
+    if args.out:
+        write_timeline(args.out, result.columns())
+    if args.summary:
+        write_summary(args.summary, result.summary)
+        s = result.summary
+        print(
+            f"{s['verdict']}: min alpha_hat {s['min_alpha_hat']:.4g} at t = {s['t_min_alpha_hat']:.4g} s "
+            f"(edge e{s['critical_edge_at_min']}), {len(s['unstable_intervals'])} unstable interval(s), "
+            f"{s['samples']} samples"
+        )
+    else:
+        print(json.dumps(result.summary, indent=2))
+    for w in result.summary["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from core.errors import InputError
+
+    args = _parser().parse_args(argv)
+    try:
+        return _analyze(args)
+    except InputError as e:
+        print(f"tipover: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as e:
+        print(f"tipover: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

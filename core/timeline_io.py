@@ -1,0 +1,51 @@
+"""Writing timelines (CSV or Parquet) and summaries (JSON)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+
+UNITS = {
+    "t": "s", "fx": "N", "fy": "N", "fz": "N", "mx": "N m", "my": "N m", "mz": "N m",
+    "alpha": "MHS", "alpha_hat": "1", "critical_edge": "1-based edge index", "margin_mm": "mm",
+}
+
+
+def timeline_table(columns: dict[str, np.ndarray]) -> pa.Table:
+    """Arrow table of the timeline with units in the field metadata."""
+    fields, arrays = [], []
+    for name, values in columns.items():
+        arr = pa.array(np.ascontiguousarray(values))
+        unit = UNITS.get(name) or ("N m" if name.startswith("M_") else "MHS")
+        fields.append(pa.field(name, arr.type, metadata={"unit": unit}))
+        arrays.append(arr)
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def write_timeline(path: str | os.PathLike[str], columns: dict[str, np.ndarray]) -> None:
+    """Write to ``path``: Parquet when it ends ``.parquet``, else CSV with a header line.
+
+    Written to a temporary name first and renamed, so a crash never leaves half a file.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    table = timeline_table(columns)
+    if path.suffix.lower() == ".parquet":
+        pq.write_table(table, tmp)
+    else:
+        pa_csv.write_csv(table, tmp)
+    os.replace(tmp, path)
+
+
+def write_summary(path: str | os.PathLike[str], summary: dict[str, Any]) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    os.replace(tmp, path)
