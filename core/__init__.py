@@ -1,0 +1,31 @@
+"""Tipover Review's stability engine: pure computation, no web or database.
+
+Public API::
+
+    from core import load_system, load_parameters, read_trajectory, analyze
+    system = load_system()                      # built-in Roberta P80.800 on Adept Lynx
+    params = load_parameters(None, system)      # approximate reference parameters
+    traj = read_trajectory("motion.csv", n_joints=system.n_joints, joint_names=system.joint_names)
+    result = analyze(system, params, traj)      # timeline arrays + summary dict
+"""
+
+from core.analysis import AnalysisOptions, AnalysisResult, analyze
+from core.errors import InputError
+from core.parameters import ParameterSet, load_parameters, with_payload
+from core.system import RobotSystem, load_system
+from core.trajectory import Trajectory, from_arrays, read_trajectory
+
+__all__ = [
+    "AnalysisOptions",
+    "AnalysisResult",
+    "InputError",
+    "ParameterSet",
+    "RobotSystem",
+    "Trajectory",
+    "analyze",
+    "from_arrays",
+    "load_parameters",
+    "load_system",
+    "read_trajectory",
+    "with_payload",
+]

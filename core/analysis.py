@@ -128,7 +128,14 @@ def analyze(
         "warnings": list(params.warnings),
     }
     return AnalysisResult(
-        t=traj.t, f_base_0=f, M=M, alpha_i=alpha_i, alpha=alpha, alpha_hat=alpha_hat,
-        critical_edge=(crit + 1).astype(np.int64), margin_mm=margin_mm, alpha_nom=a_nom,
+        t=traj.t,
+        f_base_0=f,
+        M=M,
+        alpha_i=alpha_i,
+        alpha=alpha,
+        alpha_hat=alpha_hat,
+        critical_edge=(crit + 1).astype(np.int64),
+        margin_mm=margin_mm,
+        alpha_nom=a_nom,
         summary=summary,
     )

@@ -218,5 +218,7 @@ def regressor_std(
         R, o = lm.R_0_i[:, i], lm.p_0_i[:, i]
         top = R @ K[:, :3]
         Y[:, :3, 10 * i : 10 * i + 10] = top
-        Y[:, 3:, 10 * i : 10 * i + 10] = R @ K[:, 3:] + np.cross(o[:, None, :], top.swapaxes(1, 2)).swapaxes(1, 2)
+        Y[:, 3:, 10 * i : 10 * i + 10] = R @ K[:, 3:] + np.cross(o[:, None, :], top.swapaxes(1, 2)).swapaxes(
+            1, 2
+        )
     return Y

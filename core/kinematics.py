@@ -54,7 +54,7 @@ def _link_rotation(alpha: float, theta: np.ndarray) -> np.ndarray:
     """``A_{i-1}_i = RotX(alpha) RotZ(theta)`` for (N,) theta -> (N, 3, 3)."""
     ct, st = np.cos(theta), np.sin(theta)
     ca, sa = np.cos(alpha), np.sin(alpha)
-    A = np.empty(theta.shape + (3, 3))
+    A = np.empty((*theta.shape, 3, 3))
     A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = ct, -st, 0.0
     A[:, 1, 0], A[:, 1, 1], A[:, 1, 2] = ca * st, ca * ct, -sa
     A[:, 2, 0], A[:, 2, 1], A[:, 2, 2] = sa * st, sa * ct, ca

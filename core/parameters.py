@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from typing import Any
 
@@ -86,7 +86,9 @@ def _number(v: Any, source: str, where: str) -> float:
 
 def _named_values(obj: Any, expected: tuple[str, ...], source: str, where: str) -> dict[str, float]:
     if not isinstance(obj, dict):
-        raise InputError(f"expected an object of named values, got {type(obj).__name__}", source=source, field=where)
+        raise InputError(
+            f"expected an object of named values, got {type(obj).__name__}", source=source, field=where
+        )
     unknown = [k for k in obj if k not in expected]
     if unknown:
         raise InputError(
@@ -116,7 +118,9 @@ def _check_keys(data: dict[str, Any], allowed: set[str], source: str) -> None:
 
 def _reference_std(system: RobotSystem) -> np.ndarray | None:
     """The built-in reference standard set when it fits the system (same joint count)."""
-    data = read_json(resources.files("core.presets").joinpath(BUILTIN_REFERENCE).read_bytes(), BUILTIN_REFERENCE)
+    data = read_json(
+        resources.files("core.presets").joinpath(BUILTIN_REFERENCE).read_bytes(), BUILTIN_REFERENCE
+    )
     links = np.array(data["links"], dtype=float)
     return links if links.shape == (system.n_joints, 10) else None
 
@@ -132,7 +136,9 @@ def parameters_from_dict(
     fmt = data.get("format")
     if fmt not in _FORMATS:
         raise InputError(
-            f"unknown or missing format {fmt!r}", source=source, field="format",
+            f"unknown or missing format {fmt!r}",
+            source=source,
+            field="format",
             hint=f"one of {', '.join(_FORMATS)}",
         )
     grouping = grouping_for(system)
@@ -153,20 +159,24 @@ def parameters_from_dict(
             got = len(links) if isinstance(links, list) else type(links).__name__
             raise InputError(
                 f"expected {n} links (one row per joint of {system.name}), got {got}",
-                source=source, field="links",
+                source=source,
+                field="links",
             )
         rows = []
         for i, row in enumerate(links):
             if not isinstance(row, list) or len(row) != 10:
                 raise InputError(
                     "each link needs 10 values Jxx Jxy Jxz Jyy Jyz Jzz msx msy msz m",
-                    source=source, field=f"links[{i}]",
+                    source=source,
+                    field=f"links[{i}]",
                 )
             rows.append([_number(v, source, f"links[{i}][{j}]") for j, v in enumerate(row)])
         p_std = np.array(rows)
         for i, m in enumerate(p_std[:, 9]):
             if m < 0:
-                raise InputError(f"link {i + 1} has negative mass {m} kg", source=source, field=f"links[{i}][9]")
+                raise InputError(
+                    f"link {i + 1} has negative mass {m} kg", source=source, field=f"links[{i}][9]"
+                )
         p_grouped = grouping.group(p_std)
         std_given = True
     else:
@@ -174,7 +184,8 @@ def parameters_from_dict(
             raise InputError(
                 f"the {fmt!r} form uses the named parameters of thesis Table 3.4, which do not apply "
                 f"to the arm of {system.name!r}",
-                source=source, field="format",
+                source=source,
+                field="format",
                 hint="give standard parameters (format 'standard') for this arm",
             )
         if fmt == "wrench":
@@ -188,25 +199,38 @@ def parameters_from_dict(
             vals |= {k: ext[k] for k in ("JxzR1", "JyzR1", "msxR1", "msR", "mR")}
             vals["JzzR1"] = base["JzzR1"] - ext["Jd1"]
             vals["JzzR2"] = base["JzzR2"] - ext["Jd2"]
-            rotor = {"Jd1": ext["Jd1"], "Jd2": ext["Jd2"], **{f"JdR{i}": base[f"JdR{i}"] for i in (3, 4, 5, 6)}}
+            rotor = {
+                "Jd1": ext["Jd1"],
+                "Jd2": ext["Jd2"],
+                **{f"JdR{i}": base[f"JdR{i}"] for i in (3, 4, 5, 6)},
+            }
             warnings += [
                 f"{k} = {v:g} kg m^2 < 0 is unphysical (a rotor inertia); stored as given"
-                for k, v in rotor.items() if v < 0
+                for k, v in rotor.items()
+                if v < 0
             ]
         if vals["mR"] <= 0:
-            raise InputError(f"total arm mass mR = {vals['mR']} kg must be positive", source=source, field="mR")
+            raise InputError(
+                f"total arm mass mR = {vals['mR']} kg must be positive", source=source, field="mR"
+            )
         p_grouped = np.array([vals[k] for k in WRENCH_NAMES_3_4])
         p_std = grouping.std_equivalent(p_grouped, reference_std)
         std_given = False
         if reference_std is not None:
             warnings.append(
-                "quantities a fixed-base wrench cannot see (e.g. msz1) are taken from the "
-                "reference model"
+                "quantities a fixed-base wrench cannot see (e.g. msz1) are taken from the reference model"
             )
     return ParameterSet(
-        name=name, form=fmt, grouping=grouping, p_grouped=p_grouped, p_std=p_std,
-        std_is_given=std_given, label=label, provenance=provenance,
-        warnings=tuple(warnings), given=data,
+        name=name,
+        form=fmt,
+        grouping=grouping,
+        p_grouped=p_grouped,
+        p_std=p_std,
+        std_is_given=std_given,
+        label=label,
+        provenance=provenance,
+        warnings=tuple(warnings),
+        given=data,
     )
 
 
@@ -222,3 +246,40 @@ def load_parameters(
         source = os.fspath(src) if isinstance(src, str | os.PathLike) else "parameters"
         data = read_json(src, source)
     return parameters_from_dict(data, system, source=source)
+
+
+def payload_std(
+    system: RobotSystem, mass: float, com_e: np.ndarray, inertia_e: np.ndarray | None = None
+) -> np.ndarray:
+    """Standard parameters (10,) of a rigid payload held at the flange, in the last link frame.
+
+    mass kg; com_e (3,) m, COM in the flange frame S_e; inertia_e (3, 3) kg m^2 about the COM
+    in S_e (default a point mass).
+    """
+    from core.frames import mdh_transform
+
+    T_n_e = mdh_transform(*system.flange)
+    R, p = T_n_e[:3, :3], T_n_e[:3, 3]
+    c = R @ np.asarray(com_e, dtype=float) + p
+    I_G = np.zeros((3, 3)) if inertia_e is None else R @ np.asarray(inertia_e, dtype=float) @ R.T
+    J = I_G + mass * (c @ c * np.eye(3) - np.outer(c, c))
+    return np.array([J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2], J[2, 2], *(mass * c), mass])
+
+
+def with_payload(
+    params: ParameterSet,
+    system: RobotSystem,
+    mass: float,
+    com_e: np.ndarray,
+    inertia_e: np.ndarray | None = None,
+) -> ParameterSet:
+    """The parameter set with a rigid payload added to the last link (SPEC §3: exact in
+    grouped form, ``p_grouped + G @ dp_std``)."""
+    d = np.zeros_like(params.p_std)
+    d[-1] = payload_std(system, mass, com_e, inertia_e)
+    return replace(
+        params,
+        name=f"{params.name} + payload {mass:g} kg",
+        p_std=params.p_std + d,
+        p_grouped=params.p_grouped + params.grouping.group(d),
+    )

@@ -169,15 +169,11 @@ def _order_polygon(points: np.ndarray, inertia: np.ndarray, src: str) -> tuple[n
     e = np.roll(xy, -1, axis=0) - xy
     if np.any(np.linalg.norm(e, axis=1) < 1e-6):
         k = int(np.argmin(np.linalg.norm(e, axis=1)))
-        raise InputError(
-            f"points {k + 1} and {(k + 1) % m + 1} coincide", source=src, field=f"{where}[{k}]"
-        )
+        raise InputError(f"points {k + 1} and {(k + 1) % m + 1} coincide", source=src, field=f"{where}[{k}]")
     turn = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
     scale = np.linalg.norm(e, axis=1) * np.roll(np.linalg.norm(e, axis=1), -1)
     rel = turn / scale
     area2 = float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1]))
-    if abs(area2) < 1e-6:
-        raise InputError("support polygon is degenerate (zero area)", source=src, field=where)
     flat = np.abs(rel) < 1e-9
     if np.any(flat):
         k = (int(np.argmax(flat)) + 1) % m
@@ -201,6 +197,8 @@ def _order_polygon(points: np.ndarray, inertia: np.ndarray, src: str) -> tuple[n
             source=src,
             field=where,
         )
+    if abs(area2) < 1e-6:
+        raise InputError("support polygon is degenerate (zero area)", source=src, field=where)
     if area2 > 0:  # counter-clockwise: reverse, keep point 1 first; edge k maps to old edge m-1-k
         order = [0, *range(m - 1, 0, -1)]
         points = points[order]
@@ -223,9 +221,7 @@ def system_from_spec(spec: SystemSpec, source: str = "system") -> RobotSystem:
     n = len(spec.arm.dh)
     names = tuple(spec.arm.joint_names or [f"joint{i + 1}" for i in range(n)])
     if len(names) != n:
-        raise InputError(
-            f"{len(names)} joint names for {n} DH rows", source=source, field="arm.joint_names"
-        )
+        raise InputError(f"{len(names)} joint names for {n} DH rows", source=source, field="arm.joint_names")
     bodies = spec.platform.bodies
     assumptions = list(spec.platform.assumptions)
     assumptions += [f"{b.name}: {b.note or 'centre of mass assumed'}" for b in bodies if b.assumed]
@@ -280,7 +276,9 @@ def read_json(src: str | os.PathLike[str] | bytes | dict[str, Any], source: str)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
-        raise InputError(f"invalid JSON: {e.msg}", source=source, row=e.lineno, column=f"char {e.colno}") from e
+        raise InputError(
+            f"invalid JSON: {e.msg}", source=source, row=e.lineno, column=f"char {e.colno}"
+        ) from e
     if not isinstance(data, dict):
         raise InputError("expected a JSON object at the top level", source=source)
     return data

@@ -13,8 +13,17 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
 UNITS = {
-    "t": "s", "fx": "N", "fy": "N", "fz": "N", "mx": "N m", "my": "N m", "mz": "N m",
-    "alpha": "MHS", "alpha_hat": "1", "critical_edge": "1-based edge index", "margin_mm": "mm",
+    "t": "s",
+    "fx": "N",
+    "fy": "N",
+    "fz": "N",
+    "mx": "N m",
+    "my": "N m",
+    "mz": "N m",
+    "alpha": "MHS",
+    "alpha_hat": "1",
+    "critical_edge": "1-based edge index",
+    "margin_mm": "mm",
 }
 
 

@@ -18,12 +18,12 @@ import numpy as np
 
 # link: mass kg, COM in S_i (m), cylinder axis in S_i, length m, radius m
 LINKS = [
-    (5.5, (-0.02, 0.0, 0.09), "z", 0.20, 0.070),   # column and shoulder housing
-    (6.2, (0.17, 0.0, 0.0), "x", 0.45, 0.060),     # upper arm, along x2 towards joint 3
-    (3.0, (0.0, -0.06, 0.0), "y", 0.15, 0.060),    # elbow housing, forearm starts along -y3
-    (3.6, (0.0, 0.0, -0.16), "z", 0.35, 0.050),    # forearm, ends at the wrist (S_4 origin)
-    (2.3, (0.0, 0.02, 0.0), "z", 0.12, 0.050),     # wrist
-    (2.557, (0.0, 0.0, 0.12), "z", 0.25, 0.045),   # last link to the flange (r = 0.318 m)
+    (5.5, (-0.02, 0.0, 0.09), "z", 0.20, 0.070),  # column and shoulder housing
+    (6.2, (0.17, 0.0, 0.0), "x", 0.45, 0.060),  # upper arm, along x2 towards joint 3
+    (3.0, (0.0, -0.06, 0.0), "y", 0.15, 0.060),  # elbow housing, forearm starts along -y3
+    (3.6, (0.0, 0.0, -0.16), "z", 0.35, 0.050),  # forearm, ends at the wrist (S_4 origin)
+    (2.3, (0.0, 0.02, 0.0), "z", 0.12, 0.050),  # wrist
+    (2.557, (0.0, 0.0, 0.12), "z", 0.25, 0.045),  # last link to the flange (r = 0.318 m)
 ]
 TOTAL_MASS = 23.157
 

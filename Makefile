@@ -1,0 +1,35 @@
+# Named tasks. Every target sets itself up on a fresh machine (Python 3.11 + network to PyPI).
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: help demo test lint bench clean
+
+help:  ## list the tasks
+	@grep -E '^[a-z]+:.*##' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: $(STAMP)  ## analyse the bundled thesis §5.4 example (q1 quintic, T = 0.5 s) with the CLI
+	mkdir -p out
+	$(BIN)/tipover analyze core/presets/examples/q1_quintic_T0.5.csv \
+	    --out out/q1_quintic_T0.5_timeline.csv --summary out/q1_quintic_T0.5_summary.json
+	@echo "timeline: out/q1_quintic_T0.5_timeline.csv  summary: out/q1_quintic_T0.5_summary.json"
+
+test: $(STAMP)  ## the whole test suite, with the lint
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)  ## ruff only
+	$(BIN)/ruff check .
+
+bench: $(STAMP)  ## engine benchmarks (numbers for bench/RESULTS.md)
+	$(BIN)/python bench/bench_engine.py
+
+clean:  ## remove the virtualenv and outputs
+	rm -rf $(VENV) out bench/data
