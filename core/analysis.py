@@ -14,7 +14,7 @@ import numpy as np
 from core.dynamics import base_wrench
 from core.errors import InputError
 from core.parameters import ParameterSet
-from core.stability import edge_map, edge_moments, mhs, unstable_intervals
+from core.stability import edge_map, mhs_timeline, unstable_intervals
 from core.system import RobotSystem
 from core.trajectory import Trajectory
 
@@ -99,11 +99,10 @@ def analyze(
         )
     f = base_wrench(system, params.p_std, traj.q, traj.qd, traj.qdd)
     em = edge_map(system, params.arm_mass)
-    M = edge_moments(em, f)
-    alpha_i, alpha, crit = mhs(M, em.inertia)
+    tl = mhs_timeline(em, f)
+    M, alpha_i, alpha, crit, margin_mm = tl.M, tl.alpha_i, tl.alpha, tl.critical, tl.margin_mm
     a_nom = nominal_alpha(alpha, options.nominal)
     alpha_hat = alpha / a_nom
-    margin_mm = np.take_along_axis(M, crit[:, None], axis=1)[:, 0] * (1000.0 / em.total_weight)
     k = int(np.argmin(alpha_hat))
     intervals = unstable_intervals(traj.t, alpha, crit)
     summary: dict[str, Any] = {
@@ -134,7 +133,7 @@ def analyze(
         alpha_i=alpha_i,
         alpha=alpha,
         alpha_hat=alpha_hat,
-        critical_edge=(crit + 1).astype(np.int64),
+        critical_edge=crit + 1,
         margin_mm=margin_mm,
         alpha_nom=a_nom,
         summary=summary,

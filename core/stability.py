@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from core.frames import wrench_transform
@@ -86,6 +87,64 @@ def mhs(M: np.ndarray, inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     critical = np.argmin(alpha_i, axis=1)
     alpha = np.take_along_axis(alpha_i, critical[:, None], axis=1)[:, 0]
     return alpha_i, alpha, critical
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _mhs_kernel(f, H, c, inertia, mm_per_nm, M, alpha_i, alpha, crit, margin_mm):  # pragma: no cover
+    N, m = M.shape
+    stride = 1 if c.shape[0] > 1 else 0
+    for k in numba.prange(N):
+        best, arg = np.inf, 0
+        for i in range(m):
+            v = c[k * stride, i]
+            for j in range(6):
+                v += f[k, j] * H[i, j]
+            a = v * inertia[i] if v > 0 else v / inertia[i]
+            M[k, i] = v
+            alpha_i[k, i] = a
+            if a < best:
+                best, arg = a, i
+        alpha[k] = best
+        crit[k] = arg
+        margin_mm[k] = M[k, arg] * mm_per_nm
+
+
+@dataclass(frozen=True, eq=False)
+class MHSTimeline:
+    """M (N, m) N m, alpha_i (N, m), alpha (N,), critical (N,) 0-based edge, margin_mm (N,)."""
+
+    M: np.ndarray
+    alpha_i: np.ndarray
+    alpha: np.ndarray
+    critical: np.ndarray
+    margin_mm: np.ndarray
+
+
+def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = None) -> MHSTimeline:
+    """Edge moments and MHS in one compiled pass: the same numbers as :func:`edge_moments`
+    followed by :func:`mhs`, plus the margin of the critical edge in mm (M / total weight).
+
+    f_base_0 : (N, 6) base wrench in S_0; lower : (N, m) lower-body moments or None.
+    """
+    f = np.ascontiguousarray(f_base_0, dtype=np.float64)
+    N, m = f.shape[0], em.H.shape[0]
+    c = np.ascontiguousarray(np.atleast_2d(em.c if lower is None else lower), dtype=np.float64)
+    if c.shape not in ((1, m), (N, m)):
+        raise ValueError(f"expected `lower` of shape ({N}, {m}), got {c.shape}")
+    out = MHSTimeline(np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64), np.empty(N))
+    _mhs_kernel(
+        f,
+        np.ascontiguousarray(em.H),
+        c,
+        np.ascontiguousarray(em.inertia),
+        1000.0 / em.total_weight,
+        out.M,
+        out.alpha_i,
+        out.alpha,
+        out.critical,
+        out.margin_mm,
+    )
+    return out
 
 
 def unstable_intervals(t: np.ndarray, alpha: np.ndarray, critical: np.ndarray) -> list[dict[str, object]]:

@@ -219,3 +219,19 @@ def test_summary_intervals_and_margin(section6, roberta, reference):
     weight = (reference.arm_mass + roberta.lower_mass) * roberta.gravity
     k = 123
     assert r.margin_mm[k] == pytest.approx(1000 * r.M[k, r.critical_edge[k] - 1] / weight)
+
+
+def test_compiled_mhs_equals_numpy_definition(roberta, reference):
+    from core.stability import mhs_timeline
+
+    rng = np.random.default_rng(11)
+    q, qd, qdd = rng.normal(0, 2, (3, 2000, 6))
+    f = base_wrench(roberta, reference.p_std, q, qd, qdd)
+    em = edge_map(roberta, reference.arm_mass)
+    M = edge_moments(em, f)
+    alpha_i, alpha, crit = mhs(M, em.inertia)
+    tl = mhs_timeline(em, f)
+    np.testing.assert_allclose(tl.M, M, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(tl.alpha_i, alpha_i, rtol=1e-13, atol=1e-12)
+    np.testing.assert_array_equal(tl.critical, crit)
+    assert (alpha < 0).any() and (alpha > 0).any()  # both branches of beta_i exercised
