@@ -14,7 +14,7 @@ import numpy as np
 from core.dynamics import base_wrench
 from core.errors import InputError
 from core.parameters import ParameterSet
-from core.stability import edge_map, mhs_timeline, unstable_intervals
+from core.stability import EdgeMap, edge_map, mhs_timeline, unstable_intervals
 from core.system import RobotSystem
 from core.trajectory import Trajectory
 
@@ -65,6 +65,17 @@ class AnalysisResult:
             "margin_mm": self.margin_mm,
         }
         return cols
+
+
+def warm_up(system: RobotSystem) -> None:
+    """Load (or compile) the compiled kernels on a tiny input.
+
+    Loading them from numba's cache costs ~0.5-1 s of mostly Python work; the CLI runs this
+    in a thread while pyarrow parses the trajectory file (which releases the GIL).
+    """
+    z = np.zeros((1, system.n_joints))
+    f = base_wrench(system, np.zeros((system.n_joints, 10)), z, z, z)
+    mhs_timeline(EdgeMap(np.zeros((1, 6)), np.zeros(1), np.ones(1), 1.0), f)
 
 
 def nominal_alpha(alpha: np.ndarray, nominal: Nominal) -> float:

@@ -44,7 +44,9 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _analyze(args: argparse.Namespace) -> int:
-    from core.analysis import AnalysisOptions, analyze
+    import threading
+
+    from core.analysis import AnalysisOptions, analyze, warm_up
     from core.parameters import load_parameters
     from core.system import load_system
     from core.timeline_io import write_summary, write_timeline
@@ -52,7 +54,10 @@ def _analyze(args: argparse.Namespace) -> int:
 
     system = load_system(args.system)
     params = load_parameters(args.params, system)
+    warming = threading.Thread(target=warm_up, args=(system,), daemon=True)
+    warming.start()  # overlaps kernel loading with parsing the file
     traj = read_trajectory(args.trajectory, n_joints=system.n_joints, joint_names=system.joint_names)
+    warming.join()
     result = analyze(system, params, traj, AnalysisOptions(nominal=args.nominal))
     if args.out:
         write_timeline(args.out, result.columns())

@@ -30,6 +30,61 @@ from core.system import RobotSystem
 
 STD_NAMES = ("Jxx", "Jxy", "Jxz", "Jyy", "Jyz", "Jzz", "msx", "msy", "msz", "m")
 
+# sin/cos of one angle from one range reduction: Cephes sin.c (S. L. Moshier): Cody-Waite
+# reduction by pi/4 in three parts, minimax polynomials on [-pi/4, pi/4].  Within 1 ulp of
+# libm (tests/core/test_dynamics.py) and 2x faster than two libm calls; the joint angles'
+# sin and cos were 80 % of the kernel's time.
+_SIN = (
+    1.58962301576546568060e-10,
+    -2.50507477628578072866e-8,
+    2.75573136213857245213e-6,
+    -1.98412698295895385996e-4,
+    8.33333333332211858878e-3,
+    -1.66666666666666307295e-1,
+)
+_COS = (
+    -1.13585365213876817300e-11,
+    2.08757008419747316778e-9,
+    -2.75573141792967388112e-7,
+    2.48015872888517045348e-5,
+    -1.38888888888730564116e-3,
+    4.16666666666665929218e-2,
+)
+_DP1, _DP2, _DP3 = 7.85398125648498535156e-1, 3.77489470793079817668e-8, 2.69515142907905952645e-15
+
+
+@numba.njit(inline="always", cache=True)
+def sincos(x: float) -> tuple[float, float]:  # pragma: no cover
+    """(sin x, cos x); libm beyond |x| = 1e5 rad, where the reduction loses accuracy."""
+    if not abs(x) < 1.0e5:
+        return math.sin(x), math.cos(x)
+    ax = abs(x)
+    j = int(ax * 1.27323954473516268615)  # 4/pi
+    j += j & 1
+    y = float(j)
+    z = ((ax - y * _DP1) - y * _DP2) - y * _DP3
+    zz = z * z
+    ps = z + z * zz * (
+        ((((_SIN[0] * zz + _SIN[1]) * zz + _SIN[2]) * zz + _SIN[3]) * zz + _SIN[4]) * zz + _SIN[5]
+    )
+    pc = (
+        1.0
+        - 0.5 * zz
+        + zz
+        * zz
+        * (((((_COS[0] * zz + _COS[1]) * zz + _COS[2]) * zz + _COS[3]) * zz + _COS[4]) * zz + _COS[5])
+    )
+    octant = j & 7  # 0, 2, 4 or 6: ax = octant * pi/4 + z (mod 2 pi)
+    if octant == 0:
+        s, c = ps, pc
+    elif octant == 2:
+        s, c = pc, -ps
+    elif octant == 4:
+        s, c = -ps, -pc
+    else:
+        s, c = -pc, ps
+    return (s if x >= 0 else -s), c
+
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _wrench_kernel(q, qd, qdd, ca, sa, d, th0, r, P, w0, dw0, dv0, out):  # pragma: no cover
@@ -45,8 +100,7 @@ def _wrench_kernel(q, qd, qdd, ca, sa, d, th0, r, P, w0, dw0, dv0, out):  # prag
         ox, oy, oz = 0.0, 0.0, 0.0
         fx = fy = fz = mx = my = mz = 0.0
         for i in range(n):
-            th = q[k, i] + th0[i]
-            ct, st = math.cos(th), math.sin(th)
+            st, ct = sincos(q[k, i] + th0[i])
             c_a, s_a = ca[i], sa[i]
             px, py, pz = d[i], -s_a * r[i], c_a * r[i]
             # acceleration of the new origin in the old frame: dv + dw x p + w x (w x p)
