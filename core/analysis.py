@@ -95,6 +95,21 @@ def nominal_alpha(alpha: np.ndarray, nominal: Nominal) -> float:
     return value
 
 
+def edge_moments_split(
+    system: RobotSystem, params: ParameterSet, traj: Trajectory
+) -> tuple[np.ndarray, np.ndarray]:
+    """Static and dynamic parts of the edge moments, (N, m) each, N m (SPEC §2 time scaling).
+
+    Played ``s`` times slower (qd/s, qdd/s^2), the same path gives ``M(s) = S + D / s^2``:
+    ``S`` from gravity alone at the poses q, ``D`` from the motion without gravity.
+    """
+    em = edge_map(system, params.arm_mass)
+    zero = np.zeros_like(traj.q)
+    S = base_wrench(system, params.p_std, traj.q, zero, zero) @ em.H.T + em.c
+    D = base_wrench(system, params.p_std, traj.q, traj.qd, traj.qdd, gravity=False) @ em.H.T
+    return S, D
+
+
 def analyze(
     system: RobotSystem,
     params: ParameterSet,

@@ -116,13 +116,26 @@ def _check_keys(data: dict[str, Any], allowed: set[str], source: str) -> None:
         )
 
 
-def _reference_std(system: RobotSystem) -> np.ndarray | None:
-    """The built-in reference standard set when it fits the system (same joint count)."""
-    data = read_json(
-        resources.files("core.presets").joinpath(BUILTIN_REFERENCE).read_bytes(), BUILTIN_REFERENCE
+def _builtin_reference() -> dict[str, Any]:
+    raw = resources.files("core.presets").joinpath(BUILTIN_REFERENCE).read_bytes()
+    return read_json(raw, f"built-in {BUILTIN_REFERENCE}")
+
+
+def _fits_builtin_arm(system: RobotSystem) -> bool:
+    """True when the system's arm has the built-in Roberta geometry (the reference is for it)."""
+    from core.system import load_system
+
+    builtin = load_system()
+    return (
+        system.dh.shape == builtin.dh.shape
+        and np.allclose(system.dh, builtin.dh, atol=1e-12)
+        and np.allclose(system.flange, builtin.flange, atol=1e-12)
     )
-    links = np.array(data["links"], dtype=float)
-    return links if links.shape == (system.n_joints, 10) else None
+
+
+def _reference_std(system: RobotSystem) -> np.ndarray | None:
+    """The built-in reference standard set when the arm is the built-in one, else None."""
+    return np.array(_builtin_reference()["links"], dtype=float) if _fits_builtin_arm(system) else None
 
 
 def parameters_from_dict(
@@ -239,9 +252,14 @@ def load_parameters(
 ) -> ParameterSet:
     """Load a parameter file for ``system``; ``None`` gives the built-in reference set."""
     if src is None:
-        raw = resources.files("core.presets").joinpath(BUILTIN_REFERENCE).read_bytes()
+        if not _fits_builtin_arm(system):
+            raise InputError(
+                f"the built-in reference parameters are for the Roberta P80.800 arm, not for "
+                f"the arm of {system.name!r}",
+                hint="give a parameter file (--params)",
+            )
         source = f"built-in {BUILTIN_REFERENCE}"
-        data = read_json(raw, source)
+        data = _builtin_reference()
     else:
         source = os.fspath(src) if isinstance(src, str | os.PathLike) else "parameters"
         data = read_json(src, source)

@@ -137,3 +137,9 @@ def test_bad_json_file_reports_line(tmp_path, roberta):
         load_parameters(p, roberta)
     assert e.value.row == 2 and "invalid JSON" in str(e.value)
     json.loads(json.dumps(e.value.to_dict()))
+
+
+def test_builtin_reference_is_refused_for_another_arm():
+    arm = random_arm(np.random.default_rng(3), 6)
+    with pytest.raises(InputError, match="built-in reference parameters are for the Roberta"):
+        load_parameters(None, arm)

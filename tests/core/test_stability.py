@@ -154,14 +154,14 @@ def test_section_6_slow_motion_tips_mid_motion_where_speed_peaks(section6):
 
 @pytest.mark.parametrize("s", [0.37, 1.0, 1.7, 4.0])
 def test_time_scaling_identity(roberta, reference, s):
-    """M_i(s) = S_i + D_i / s^2 for the same path played s times slower (SPEC §2)."""
-    _, q, qd, qdd = quintic(0.3, samples=301)
-    em = edge_map(roberta, reference.arm_mass)
-    S = edge_moments(em, base_wrench(roberta, reference.p_std, q, 0 * qd, 0 * qdd))
-    D = base_wrench(roberta, reference.p_std, q, qd, qdd, gravity=False) @ em.H.T
-    ts, qs, qds, qdds = quintic(0.3 * s, samples=301)
-    slow = analyze(roberta, reference, from_arrays(ts, qs, qds, qdds))
+    """M_i(s) = S_i + D_i / s^2 for the same path played s times slower (SPEC §2): the split
+    of the original motion against the full engine run on the retimed one."""
+    from core.analysis import edge_moments_split
+
+    S, D = edge_moments_split(roberta, reference, from_arrays(*quintic(0.3, samples=301)))
+    slow = analyze(roberta, reference, from_arrays(*quintic(0.3 * s, samples=301)))
     assert np.abs(slow.M - (S + D / s**2)).max() < 1e-9 * np.abs(slow.M).max()
+    assert np.abs(D).max() > 0.1 * np.abs(S).max()  # the dynamic part matters at T = 0.3 s
 
 
 def test_yaw_of_the_whole_system_changes_no_margin(roberta, reference):
