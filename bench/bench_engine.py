@@ -19,6 +19,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -52,16 +53,38 @@ def random_motion(N: int, seed: int = 0):
 
 
 def run_cli(args: list[str]) -> tuple[float, float, int]:
-    """Wall seconds, peak RSS MiB and exit code of one ``tipover`` process."""
+    """Wall seconds, peak RSS MiB and exit code of one ``tipover`` process.
+
+    Peak RSS comes from GNU time (Debian package ``time``) wrapped around the process: a
+    child forked straight from this process would count this process's arrays as its own.
+    """
     exe = Path(sys.executable).with_name("tipover")
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([str(exe), *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
+    with tempfile.NamedTemporaryFile("r") as rss_file:
+        t0 = time.perf_counter()
+        proc = subprocess.run(
+            ["/usr/bin/time", "-o", rss_file.name, "-f", "%M", str(exe), *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            check=False,
+        )
+        wall = time.perf_counter() - t0
+        rss_kib = float(rss_file.read().strip().splitlines()[-1])
     if proc.returncode:
-        sys.stderr.write(proc.stderr.read().decode())
-    return wall, usage.ru_maxrss / 1024, proc.returncode
+        sys.stderr.write(proc.stderr.decode())
+    return wall, rss_kib / 1024, proc.returncode
+
+
+def write_csv(data_dir: Path, N: int, t, q, qd, qdd) -> Path:
+    """The benchmark trajectory as CSV (full-precision doubles, the worst case for parsing)."""
+    import pyarrow as pa
+    import pyarrow.csv as pc
+
+    path = data_dir / f"traj_{N}.csv"
+    if not path.exists():
+        cols = {"t": t} | {f"q{j + 1}": q[:, j] for j in range(6)}
+        cols |= {f"qd{j + 1}": qd[:, j] for j in range(6)} | {f"qdd{j + 1}": qdd[:, j] for j in range(6)}
+        pc.write_csv(pa.table(cols), path)
+    return path
 
 
 def main() -> None:
@@ -102,36 +125,18 @@ def main() -> None:
 
     data_dir = Path(a.data)
     data_dir.mkdir(parents=True, exist_ok=True)
-    csv = data_dir / f"traj_{N}.csv"
-    if not csv.exists():
-        import pyarrow as pa
-        import pyarrow.csv as pc
-
-        cols = {"t": t} | {f"q{j + 1}": q[:, j] for j in range(6)}
-        cols |= {f"qd{j + 1}": qd[:, j] for j in range(6)} | {f"qdd{j + 1}": qdd[:, j] for j in range(6)}
-        pc.write_csv(pa.table(cols), csv)
-    run_cli(["analyze", str(csv), "--summary", str(data_dir / "s.json")])  # JIT cache warm
+    summary = str(data_dir / "s.json")
+    small = write_csv(data_dir, N // 10, *(x[: N // 10] for x in (t, q, qd, qdd)))
+    csv = write_csv(data_dir, N, t, q, qd, qdd)
+    run_cli(["analyze", str(csv), "--summary", summary])  # JIT cache warm
+    small_run = run_cli(["analyze", str(small), "--summary", summary])
     cli = {
-        "summary only": run_cli(["analyze", str(csv), "--summary", str(data_dir / "s.json")]),
+        "summary only": run_cli(["analyze", str(csv), "--summary", summary]),
         "+ timeline CSV": run_cli(
-            [
-                "analyze",
-                str(csv),
-                "--summary",
-                str(data_dir / "s.json"),
-                "--out",
-                str(data_dir / "timeline.csv"),
-            ]
+            ["analyze", str(csv), "--summary", summary, "--out", str(data_dir / "tl.csv")]
         ),
         "+ timeline Parquet": run_cli(
-            [
-                "analyze",
-                str(csv),
-                "--summary",
-                str(data_dir / "s.json"),
-                "--out",
-                str(data_dir / "timeline.parquet"),
-            ]
+            ["analyze", str(csv), "--summary", summary, "--out", str(data_dir / "tl.parquet")]
         ),
     }
     print(
@@ -146,8 +151,16 @@ def main() -> None:
     )
     print(f"| ratio (ours / Pinocchio loop) | **{ours_rate / pin_rate:.1f}x** |")
     print(f"| CSV size ({N:,} rows, t + q + qd + qdd) | {csv.stat().st_size / 2**20:.0f} MiB |")
+    print(
+        f"| `tipover analyze` {N // 10:,} rows, summary only | {small_run[0]:.2f} s wall, "
+        f"peak RSS {small_run[1]:.0f} MiB |"
+    )
     for k, (wall, rss, rc) in cli.items():
-        print(f"| `tipover analyze` {k} | {wall:.2f} s wall, peak RSS {rss:.0f} MiB, exit {rc} |")
+        print(f"| `tipover analyze` {N:,} rows, {k} | {wall:.2f} s wall, peak RSS {rss:.0f} MiB, exit {rc} |")
+    per_sample = (cli["summary only"][1] - small_run[1]) * 2**20 / (N - N // 10)
+    print(
+        f"| peak RSS growth per sample, summary only ({N // 10:,} -> {N:,} rows) | {per_sample:.0f} bytes |"
+    )
 
 
 if __name__ == "__main__":
