@@ -30,9 +30,8 @@ def _nominal(text: str) -> str | float:
     return value
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="tipover", description="Tip-over review for mobile manipulators.")
-    sub = p.add_subparsers(dest="command", required=True)
+def add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """The ``analyze`` subcommand (the service's CLI adds it to its own parser)."""
     a = sub.add_parser("analyze", help="base wrench and MHS timeline of a standing platform")
     a.add_argument("trajectory", help="CSV (t,q1..qn[,qd..][,qdd..]) or ROS 2 JointTrajectory JSON")
     a.add_argument("--system", help="system JSON (default: built-in Roberta P80.800 on Adept Lynx)")
@@ -40,10 +39,16 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--nominal", type=_nominal, default="first", help="alpha_nom: first, max or a value")
     a.add_argument("--out", help="timeline file (.csv, or .parquet)")
     a.add_argument("--summary", help="summary JSON file (default: print to stdout)")
+    a.set_defaults(run=analyze_command)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tipover", description="Tip-over review for mobile manipulators.")
+    add_analyze_parser(p.add_subparsers(dest="command", required=True))
     return p
 
 
-def _analyze(args: argparse.Namespace) -> int:
+def analyze_command(args: argparse.Namespace) -> int:
     import threading
 
     from core.analysis import AnalysisOptions, analyze, warm_up
@@ -76,18 +81,22 @@ def _analyze(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def run_guarded(args: argparse.Namespace) -> int:
+    """Run ``args.run(args)``; input errors become one line on stderr and exit code 2."""
     from core.errors import InputError
 
-    args = _parser().parse_args(argv)
     try:
-        return _analyze(args)
+        return int(args.run(args))
     except InputError as e:
         print(f"tipover: error: {e}", file=sys.stderr)
         return EXIT_INPUT
     except OSError as e:
         print(f"tipover: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
         return EXIT_INPUT
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_guarded(_parser().parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,1 @@
+"""Tipover Review service: storage, REST API, worker, accounts (adapts :mod:`core`)."""

@@ -1,0 +1,89 @@
+"""One analysis from stored records to stored results: the worker's only call into the engine."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+from app.models import ParameterSetRevision, SystemRevision, Trajectory
+from app.storage import timeline_to_parquet, trajectory_from_npz
+from core import AnalysisOptions, analyze
+from core.errors import InputError
+from core.parameters import ParameterSet, parameters_from_dict
+from core.system import RobotSystem, load_system
+
+
+@dataclass(frozen=True)
+class Outcome:
+    row_values: dict[str, Any]
+    timeline: bytes
+    columns: list[str]
+
+
+@lru_cache(maxsize=64)
+def _system(revision_id: int, sha: str, document_json: str) -> RobotSystem:
+    import json
+
+    return load_system(json.loads(document_json))
+
+
+@lru_cache(maxsize=64)
+def _params(revision_id: int, sha: str, document_json: str, system: RobotSystem) -> ParameterSet:
+    import json
+
+    return parameters_from_dict(
+        json.loads(document_json), system, source=f"parameter set revision {revision_id}"
+    )
+
+
+def is_flagged(summary: dict[str, Any], warn_alpha_hat: float | None, warn_margin_mm: float | None) -> bool:
+    """Unstable, or the smallest margin below the system's warning threshold."""
+    if summary["verdict"] == "unstable":
+        return True
+    if warn_alpha_hat is not None and summary["min_alpha_hat"] < warn_alpha_hat:
+        return True
+    return warn_margin_mm is not None and summary["min_margin_mm"] < warn_margin_mm
+
+
+def compute(
+    traj: Trajectory,
+    sysrev: SystemRevision,
+    prev: ParameterSetRevision,
+    options: dict[str, Any],
+    *,
+    timeout_s: float,
+    progress: Callable[[float], None],
+) -> Outcome:
+    import json
+
+    t0 = time.monotonic()
+    system = _system(sysrev.id, sysrev.sha256, json.dumps(sysrev.document, sort_keys=True))
+    params = _params(prev.id, prev.sha256, json.dumps(prev.document, sort_keys=True), system)
+    trajectory = trajectory_from_npz(traj.arrays, system.joint_names, traj.name)
+    progress(0.3)
+    result = analyze(system, params, trajectory, AnalysisOptions(nominal=options.get("nominal", "first")))
+    if time.monotonic() - t0 > timeout_s:
+        raise InputError(f"analysis took longer than the {timeout_s:g} s limit", hint="split the trajectory")
+    progress(0.8)
+    s = result.summary | {
+        "system_revision_id": sysrev.id,
+        "parameter_set_revision_id": prev.id,
+        "trajectory_sha256": traj.sha256,
+    }
+    flagged = is_flagged(s, sysrev.warn_alpha_hat, sysrev.warn_margin_mm)
+    cols = result.columns()
+    return Outcome(
+        row_values={
+            "summary": s,
+            "verdict": s["verdict"],
+            "min_alpha_hat": s["min_alpha_hat"],
+            "min_margin_mm": s["min_margin_mm"],
+            "flagged": flagged,
+            "review_state": "pending" if flagged else "none",
+        },
+        timeline=timeline_to_parquet(cols),
+        columns=list(cols),
+    )

@@ -1,0 +1,136 @@
+from __future__ import annotations
+
+import asyncio
+import io
+import time
+from datetime import datetime
+from typing import Annotated, Literal
+
+import pyarrow.csv as pa_csv
+from fastapi import APIRouter, Query, Request, Response
+from sqlalchemy import case, func, select
+
+from app.analyses import service
+from app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
+from app.common import LimitQ, OffsetQ, Page
+from app.errors import Conflict
+from app.models import Analysis, AnalysisResult, Review, SystemRevision
+from app.security import DbDep, Reader, Reviewer, Runner
+from app.storage import timeline_from_parquet
+
+router = APIRouter(prefix="/analyses", tags=["analyses"])
+FINISHED = ("done", "failed")
+
+
+@router.post(
+    "", response_model=AnalysisOut, status_code=202, responses={200: {"description": "finished within ?wait"}}
+)
+async def create_analysis(
+    body: AnalysisIn,
+    request: Request,
+    response: Response,
+    db: DbDep,
+    who: Runner,
+    wait: Annotated[float, Query(ge=0, le=300, description="seconds to wait for the result")] = 0,
+) -> AnalysisOut:
+    row = service.submit(
+        db, who.user.id, body.trajectory_id, body.system_id, body.parameter_set_id, body.options.model_dump()
+    )
+    db.commit()
+    service.dispatch(request.app.state, [row.id])
+    deadline = time.monotonic() + wait
+    while row.status not in FINISHED and time.monotonic() < deadline:
+        await asyncio.sleep(min(0.05, max(deadline - time.monotonic(), 0)))
+        db.expire_all()
+        row = service.get(db, row.id)
+    if row.status in FINISHED:
+        response.status_code = 200
+    return AnalysisOut.model_validate(row)
+
+
+@router.get("", response_model=Page[AnalysisOut])
+def list_analyses(
+    db: DbDep,
+    _: Reader,
+    limit: LimitQ = 50,
+    offset: OffsetQ = 0,
+    status: Literal["queued", "running", "done", "failed"] | None = None,
+    verdict: Literal["stable", "unstable"] | None = None,
+    review_state: Literal["none", "pending", "approved", "rejected", "changes_requested"] | None = None,
+    flagged: bool | None = None,
+    system_id: int | None = None,
+    trajectory_id: int | None = None,
+    created_after: datetime | None = None,
+    created_before: datetime | None = None,
+    order: Literal["newest", "flagged_first"] = "newest",
+) -> Page[AnalysisOut]:
+    """Filterable list; ``flagged=true&review_state=pending`` is the operators' queue."""
+    q = select(Analysis)
+    for col, value in (
+        (Analysis.status, status),
+        (Analysis.verdict, verdict),
+        (Analysis.review_state, review_state),
+        (Analysis.flagged, flagged),
+        (Analysis.trajectory_id, trajectory_id),
+    ):
+        if value is not None:
+            q = q.where(col == value)
+    if system_id is not None:
+        q = q.where(
+            Analysis.system_revision_id.in_(
+                select(SystemRevision.id).where(SystemRevision.system_id == system_id)
+            )
+        )
+    if created_after:
+        q = q.where(Analysis.created_at >= created_after)
+    if created_before:
+        q = q.where(Analysis.created_at < created_before)
+    total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
+    if order == "flagged_first":
+        pending = case((Analysis.review_state == "pending", 0), else_=1)
+        q = q.order_by(pending, Analysis.flagged.desc(), Analysis.id.desc())
+    else:
+        q = q.order_by(Analysis.id.desc())
+    rows = db.scalars(q.limit(limit).offset(offset))
+    return Page(items=[AnalysisOut.model_validate(r) for r in rows], total=total, limit=limit, offset=offset)
+
+
+@router.get("/{analysis_id}", response_model=AnalysisOut)
+def get_analysis(analysis_id: int, db: DbDep, _: Reader) -> AnalysisOut:
+    return AnalysisOut.model_validate(service.get(db, analysis_id))
+
+
+@router.get("/{analysis_id}/timeline", responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
+def get_timeline(analysis_id: int, db: DbDep, _: Reader, format: Literal["csv", "json"] = "csv") -> Response:
+    """The engine's timeline columns (README "Timeline columns"), CSV or JSON (column -> list)."""
+    row = service.get(db, analysis_id)
+    res = db.get(AnalysisResult, analysis_id)
+    if row.status != "done" or res is None:
+        raise Conflict(f"analysis {analysis_id} is {row.status}: no timeline yet")
+    table = timeline_from_parquet(res.timeline)
+    if format == "json":
+        import json
+
+        body = json.dumps({name: table.column(name).to_pylist() for name in table.column_names})
+        return Response(body, media_type="application/json")
+    buf = io.BytesIO()
+    pa_csv.write_csv(table, buf, write_options=pa_csv.WriteOptions(quoting_style="none"))
+    return Response(
+        buf.getvalue(),
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="analysis_{analysis_id}_timeline.csv"'},
+    )
+
+
+@router.post("/{analysis_id}/reviews", response_model=ReviewOut, status_code=201)
+def create_review(analysis_id: int, body: ReviewIn, db: DbDep, who: Reviewer) -> ReviewOut:
+    rev = service.review(db, service.get(db, analysis_id), who.user.id, body.decision, body.comment)
+    db.commit()
+    return ReviewOut.model_validate(rev)
+
+
+@router.get("/{analysis_id}/reviews", response_model=list[ReviewOut])
+def list_reviews(analysis_id: int, db: DbDep, _: Reader) -> list[ReviewOut]:
+    service.get(db, analysis_id)
+    rows = db.scalars(select(Review).where(Review.analysis_id == analysis_id).order_by(Review.id))
+    return [ReviewOut.model_validate(r) for r in rows]

@@ -1,0 +1,84 @@
+"""Submitting analyses (pinned to exact revisions), handing them to the worker, reviews."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from app import audit
+from app.errors import Conflict, NotFound
+from app.models import Analysis, Review
+from app.parameter_sets import service as parameter_sets
+from app.systems import service as systems
+from app.trajectories import service as trajectories
+
+log = logging.getLogger("tipover")
+
+
+def submit(
+    db: Session,
+    user_id: int | None,
+    trajectory_id: int,
+    system_id: int | None,
+    parameter_set_id: int | None,
+    options: dict[str, Any],
+) -> Analysis:
+    """A queued analysis row pinned to the current revisions (not committed here)."""
+    traj = trajectories.get(db, trajectory_id)
+    if parameter_set_id is not None:
+        ps = parameter_sets.get(db, parameter_set_id)
+        if system_id is not None and ps.system_id != system_id:
+            raise Conflict(f"parameter set {ps.id} is for system {ps.system_id}, not {system_id}")
+        system_id = ps.system_id
+    else:
+        system_id = system_id if system_id is not None else systems.default_system_id(db)
+        ps = parameter_sets.default_for_system(db, system_id)
+    sysrev = systems.latest_revision(db, system_id)
+    n = len(sysrev.document["arm"]["dh"])
+    if traj.n_joints != n:
+        raise Conflict(f"trajectory {traj.id} has {traj.n_joints} joints, system {system_id} has {n}")
+    row = Analysis(
+        trajectory_id=traj.id,
+        system_revision_id=sysrev.id,
+        parameter_set_revision_id=parameter_sets.latest_revision(db, ps.id).id,
+        options=options,
+        created_by=user_id,
+    )
+    db.add(row)
+    db.flush()
+    audit.record(db, user_id, "submit", "analysis", row.id, trajectory_id=traj.id)
+    return row
+
+
+def dispatch(state: Any, analysis_ids: list[int]) -> None:
+    """After commit: hand ids to the queue (Celery); embedded workers poll the table instead.
+    A failed send is harmless: the row is queued and the re-delivery loop sends it again."""
+    if state.settings.worker != "celery" or not analysis_ids:
+        return
+    from app.worker.celery_app import enqueue
+
+    for aid in analysis_ids:
+        try:
+            enqueue(aid)
+        except Exception as exc:  # broker down: the row stays queued, redelivery retries it
+            log.warning("could not send analysis %s to the broker: %s", aid, exc)
+
+
+def get(db: Session, analysis_id: int) -> Analysis:
+    row = db.get(Analysis, analysis_id)
+    if row is None:
+        raise NotFound(f"no analysis {analysis_id}")
+    return row
+
+
+def review(db: Session, analysis: Analysis, user_id: int, decision: str, comment: str) -> Review:
+    if analysis.status != "done":
+        raise Conflict(f"analysis {analysis.id} is {analysis.status}; only finished analyses are reviewed")
+    rev = Review(analysis_id=analysis.id, user_id=user_id, decision=decision, comment=comment)
+    db.add(rev)
+    analysis.review_state = decision
+    db.flush()
+    audit.record(db, user_id, "review", "analysis", analysis.id, decision=decision)
+    return rev

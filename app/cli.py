@@ -1,0 +1,181 @@
+"""``tipover``: the engine's ``analyze`` plus the service's ``serve``, ``db``, ``token``, ``worker``.
+
+- ``tipover serve [--host 127.0.0.1] [--port 8000]``: migrate, load the demo on first start,
+  print a one-time admin login link, run the API and (embedded mode) the worker processes;
+- ``tipover db upgrade|downgrade [REVISION]``;
+- ``tipover token create --role ROLE --name NAME``: a service user NAME with ROLE and a token;
+- ``tipover worker``: a Celery worker (``TIPOVER_WORKER=celery``) or one embedded worker loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from collections.abc import Sequence
+
+from core.cli import EXIT_INPUT, add_analyze_parser, run_guarded
+
+
+def _settings(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from app.config import Settings
+
+    overrides = {k: v for k, v in {"data_dir": getattr(args, "data_dir", None)}.items() if v is not None}
+    return Settings(**overrides)
+
+
+def serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from app.db import Database, upgrade
+    from app.main import create_app
+    from app.seed import ensure_admin, seed_demo
+
+    settings = _settings(args)
+    upgrade(settings)
+    db = Database(settings)
+    with db.session() as s:
+        queued = [] if args.no_demo else seed_demo(s, settings.max_samples)
+        login = ensure_admin(s)
+    app = create_app(settings)
+    from app.analyses.service import dispatch
+
+    dispatch(app.state, queued)
+    pool = None
+    if settings.worker == "embedded" and settings.workers > 0:
+        from app.worker.embedded import WorkerPool
+
+        pool = WorkerPool(settings, settings.workers)
+        pool.start()
+    stop = threading.Event()
+    threading.Thread(target=_maintain, args=(app.state, pool, stop), daemon=True).start()
+    base = f"http://{args.host}:{args.port}"
+    print(f"Tipover Review is running: open {base}/  (API docs {base}/api/v1/docs)", flush=True)
+    if login:
+        print(
+            f"first start: log in as admin with this one-time link (valid 24 h): {base}/login/{login}",
+            flush=True,
+        )
+    try:
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+    finally:
+        stop.set()
+        if pool is not None:
+            pool.shutdown()
+    return 0
+
+
+def _maintain(state, pool, stop: threading.Event) -> None:  # type: ignore[no-untyped-def]
+    """Restart dead embedded workers; in Celery mode re-send expired or long-queued analyses."""
+    from app.analyses.service import dispatch
+    from app.worker.jobs import expired_or_stuck
+
+    settings = state.settings
+    tick = 0
+    while not stop.wait(1.0):
+        tick += 1
+        if pool is not None:
+            pool.check()
+        if settings.worker == "celery" and tick % max(int(settings.lease_s), 1) == 0:
+            dispatch(state, expired_or_stuck(state.db, older_than_s=2 * settings.lease_s))
+
+
+def db_command(args: argparse.Namespace) -> int:
+    from app.db import downgrade, upgrade
+
+    settings = _settings(args)
+    if args.action == "upgrade":
+        upgrade(settings, args.revision or "head")
+    else:
+        downgrade(settings, args.revision or "-1")
+    print(f"database {args.action}d: {settings.sqlalchemy_url.split('@')[-1]}")
+    return 0
+
+
+def token_command(args: argparse.Namespace) -> int:
+    from sqlalchemy import select
+
+    from app.audit import record
+    from app.db import Database, check_migrated
+    from app.models import User
+    from app.security import create_token
+
+    settings = _settings(args)
+    db = Database(settings)
+    check_migrated(db.engine, settings.sqlalchemy_url)
+    with db.session() as s:
+        user = s.scalar(select(User).where(User.username == args.name))
+        if user is None:
+            user = User(username=args.name, role=args.role)
+            s.add(user)
+            s.flush()
+        elif user.role != args.role:
+            print(
+                f"tipover: error: user {args.name!r} exists with role {user.role!r}, not {args.role!r}",
+                file=sys.stderr,
+            )
+            return EXIT_INPUT
+        tok, plain = create_token(s, user, args.token_name or f"cli:{args.name}")
+        record(s, None, "create", "token", tok.id, for_user=user.id, via="cli")
+    print(plain)
+    return 0
+
+
+def worker_command(args: argparse.Namespace) -> int:
+    settings = _settings(args)
+    if settings.worker == "celery":
+        from app.worker.celery_app import celery
+
+        celery.worker_main(
+            ["worker", "--loglevel=INFO", f"--concurrency={args.concurrency}", "--pool=prefork"]
+        )
+        return 0
+    from app.worker.embedded import worker_loop
+
+    worker_loop(settings, "standalone")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="tipover", description="Tip-over review for mobile manipulators.")
+    sub = p.add_subparsers(dest="command", required=True)
+    add_analyze_parser(sub)
+    s = sub.add_parser("serve", help="run the service (API + embedded workers)")
+    s.add_argument("--host", default="127.0.0.1")
+    s.add_argument("--port", type=int, default=8000)
+    s.add_argument("--data-dir", help="override TIPOVER_DATA_DIR")
+    s.add_argument("--no-demo", action="store_true", help="do not load the demo data on first start")
+    s.add_argument("--log-level", default="info")
+    s.set_defaults(run=serve)
+    d = sub.add_parser("db", help="database migrations")
+    d.add_argument("action", choices=["upgrade", "downgrade"])
+    d.add_argument("revision", nargs="?")
+    d.add_argument("--data-dir")
+    d.set_defaults(run=db_command)
+    t = sub.add_parser("token", help="API tokens")
+    t.add_argument("action", choices=["create"])
+    t.add_argument("--role", required=True, choices=["viewer", "operator", "editor", "admin"])
+    t.add_argument("--name", required=True, help="the (service) user the token belongs to")
+    t.add_argument("--token-name", help="a label for the token")
+    t.add_argument("--data-dir")
+    t.set_defaults(run=token_command)
+    w = sub.add_parser("worker", help="run a worker (Celery when TIPOVER_WORKER=celery)")
+    w.add_argument("--concurrency", type=int, default=2)
+    w.add_argument("--data-dir")
+    w.set_defaults(run=worker_command)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from app.errors import NotMigratedError
+
+    args = _parser().parse_args(argv)
+    try:
+        return run_guarded(args)
+    except NotMigratedError as e:
+        print(f"tipover: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

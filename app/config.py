@@ -1,0 +1,45 @@
+"""Settings from the environment (``TIPOVER_*``), with embedded defaults."""
+
+from __future__ import annotations
+
+from functools import cached_property
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    """Service settings.
+
+    Embedded default: SQLite in ``data_dir`` and worker processes inside ``tipover serve``.
+    Scale-out: ``TIPOVER_DATABASE_URL=postgresql+psycopg://...`` and ``TIPOVER_WORKER=celery``
+    with ``TIPOVER_BROKER_URL=redis://...``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="TIPOVER_", extra="ignore")
+
+    data_dir: Path = Field(Path("data"), description="SQLite file and other local state")
+    database_url: str | None = Field(None, description="SQLAlchemy URL; default SQLite in data_dir")
+    worker: Literal["embedded", "celery"] = "embedded"
+    workers: int = Field(2, ge=0, description="embedded worker processes (0: none, e.g. API-only)")
+    broker_url: str = "redis://127.0.0.1:6379/0"
+    max_upload_bytes: int = Field(200 * 2**20, gt=0)
+    max_samples: int = Field(2_000_000, gt=0)
+    analysis_timeout_s: float = Field(600.0, gt=0)
+    lease_s: float = Field(30.0, gt=0, description="a running job whose lease expires is retried")
+    max_attempts: int = Field(3, ge=1)
+    secure_cookies: bool = False
+    session_hours: float = 12.0
+    public_url: str = "http://127.0.0.1:8000"
+
+    @cached_property
+    def sqlalchemy_url(self) -> str:
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir / 'tipover.sqlite3').resolve()}"
+
+    @property
+    def is_sqlite(self) -> bool:
+        return self.sqlalchemy_url.startswith("sqlite")

@@ -1,0 +1,92 @@
+"""``create_app()``: routers, error handlers, limits, and the migration check."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, FastAPI, Request
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from app.analyses.router import router as analyses_router
+from app.config import Settings
+from app.db import Database, check_migrated
+from app.errors import install_handlers, problem
+from app.parameter_sets.router import router as parameter_sets_router
+from app.systems.router import router as systems_router
+from app.trajectories.router import router as trajectories_router
+from app.users.router import login_link_router
+from app.users.router import router as users_router
+
+API = "/api/v1"
+
+
+class BodyLimit:
+    """Refuse request bodies over ``limit`` bytes with 413 (declared or streamed)."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        declared = dict(scope["headers"]).get(b"content-length")
+        too_big = problem(
+            413,
+            "Content too large",
+            f"request body over the {self.limit} byte limit (TIPOVER_MAX_UPLOAD_BYTES)",
+        )
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            return await too_big(scope, receive, send)
+        seen = 0
+
+        async def counted() -> Message:
+            nonlocal seen
+            msg = await receive()
+            if msg["type"] == "http.request":
+                seen += len(msg.get("body", b""))
+                if seen > self.limit:
+                    raise _TooLarge
+            return msg
+
+        try:
+            await self.app(scope, counted, send)
+        except _TooLarge:
+            await too_big(scope, receive, send)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+def create_app(settings: Settings | None = None, *, check_schema: bool = True) -> FastAPI:
+    settings = settings or Settings()
+    db = Database(settings)
+    if check_schema:
+        check_migrated(db.engine, settings.sqlalchemy_url)
+    app = FastAPI(
+        title="Tipover Review API",
+        version="1",
+        description="Tip-over review of mobile-manipulator motions: systems, parameter sets, "
+        "trajectories, analyses (base wrench + Moment-Height Stability), reviews. "
+        "SI units; frames as in SPEC.",
+        openapi_url=f"{API}/openapi.json",
+        docs_url=f"{API}/docs",
+        redoc_url=None,
+    )
+    app.state.settings = settings
+    app.state.db = db
+    install_handlers(app)
+    api = APIRouter(prefix=API)
+
+    @api.get("/health", tags=["health"])
+    def health(request: Request) -> dict[str, str]:
+        from sqlalchemy import text
+
+        with request.app.state.db.engine.connect() as conn:
+            conn.execute(text("select 1"))
+        return {"status": "ok", "worker": settings.worker}
+
+    for r in (systems_router, parameter_sets_router, trajectories_router, analyses_router, users_router):
+        api.include_router(r)
+    app.include_router(api)
+    app.include_router(login_link_router)
+    app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
+    return app

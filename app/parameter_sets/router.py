@@ -1,0 +1,54 @@
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+from sqlalchemy import func, select
+
+from app.analyses import service as analyses
+from app.common import LimitQ, OffsetQ, Page
+from app.models import ParameterSet
+from app.parameter_sets import service
+from app.parameter_sets.schemas import ParameterRevisionIn, ParameterSetIn, ParameterSetOut
+from app.security import Admin, DbDep, Reader
+from app.systems.service import default_system_id
+
+router = APIRouter(prefix="/parameter-sets", tags=["parameter sets"])
+
+
+@router.get("", response_model=Page[ParameterSetOut])
+def list_parameter_sets(
+    db: DbDep, _: Reader, system_id: int | None = None, limit: LimitQ = 50, offset: OffsetQ = 0
+) -> Page[ParameterSetOut]:
+    q = select(ParameterSet)
+    if system_id is not None:
+        q = q.where(ParameterSet.system_id == system_id)
+    total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
+    rows = db.scalars(q.order_by(ParameterSet.id).limit(limit).offset(offset))
+    return Page(items=[service.out(db, r) for r in rows], total=total, limit=limit, offset=offset)
+
+
+@router.post("", response_model=ParameterSetOut, status_code=201)
+def create_parameter_set(body: ParameterSetIn, db: DbDep, who: Admin) -> ParameterSetOut:
+    system_id = body.system_id if body.system_id is not None else default_system_id(db)
+    row = service.create(db, system_id, body.name, body.document, body.comment, who.user.id)
+    db.commit()
+    return service.out(db, row)
+
+
+@router.get("/{parameter_set_id}", response_model=ParameterSetOut)
+def get_parameter_set(parameter_set_id: int, db: DbDep, _: Reader) -> ParameterSetOut:
+    return service.out(db, service.get(db, parameter_set_id))
+
+
+@router.post("/{parameter_set_id}/revisions", response_model=ParameterSetOut, status_code=201)
+def revise_parameter_set(
+    parameter_set_id: int, body: ParameterRevisionIn, request: Request, db: DbDep, who: Admin
+) -> ParameterSetOut:
+    row = service.get(db, parameter_set_id)
+    service.add_revision(db, row, body.document, body.comment, who.user.id)
+    queued = [
+        analyses.submit(db, who.user.id, tid, row.system_id, row.id, {}).id
+        for tid in dict.fromkeys(body.reanalyze_trajectory_ids)
+    ]
+    db.commit()
+    analyses.dispatch(request.app.state, queued)
+    return service.out(db, row, queued)

@@ -1,0 +1,178 @@
+"""Users, roles, API tokens, browser sessions and one-time login links.
+
+Roles and what they may do (``PERMISSIONS``): viewer reads; operator reads and reviews;
+editor reads, uploads trajectories and runs analyses (a program editor's token); admin does
+everything, including systems, parameter sets, users and tokens.
+
+Secrets (tokens, session ids, login links) are random 256-bit strings; only their SHA-256 is
+stored (a fast hash is right for high-entropy secrets).  Passwords use scrypt.  Cookie
+sessions need the ``X-CSRF-Token`` header on every state-changing request.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import secrets
+from dataclasses import dataclass
+from datetime import datetime, timedelta
+from typing import Annotated
+
+from fastapi import Depends, Request
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.errors import Forbidden, NotAuthenticated
+from app.models import ApiToken, BrowserSession, LoginLink, User, utcnow
+
+ROLES = ("viewer", "operator", "editor", "admin")
+PERMISSIONS: dict[str, set[str]] = {
+    "viewer": {"read"},
+    "operator": {"read", "review"},
+    "editor": {"read", "run"},
+    "admin": {"read", "review", "run", "admin"},
+}
+SESSION_COOKIE = "tipover_session"
+CSRF_HEADER = "X-CSRF-Token"
+TOKEN_PREFIX = "tpv_"
+
+
+def sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def new_secret() -> str:
+    return secrets.token_urlsafe(32)
+
+
+def hash_password(password: str) -> str:
+    salt = secrets.token_bytes(16)
+    digest = hashlib.scrypt(password.encode(), salt=salt, n=2**14, r=8, p=1)
+    return f"scrypt$16384$8$1${salt.hex()}${digest.hex()}"
+
+
+def verify_password(password: str, stored: str | None) -> bool:
+    if not stored:
+        return False
+    _, n, r, p, salt, digest = stored.split("$")
+    got = hashlib.scrypt(password.encode(), salt=bytes.fromhex(salt), n=int(n), r=int(r), p=int(p))
+    return hmac.compare_digest(got.hex(), digest)
+
+
+def create_token(db: Session, user: User, name: str) -> tuple[ApiToken, str]:
+    """A new API token; the plain text is returned once and never stored."""
+    plain = TOKEN_PREFIX + new_secret()
+    tok = ApiToken(user_id=user.id, name=name, token_hash=sha256(plain), prefix=plain[:10])
+    db.add(tok)
+    db.flush()
+    return tok, plain
+
+
+def create_session(db: Session, user: User, hours: float) -> tuple[BrowserSession, str]:
+    plain = new_secret()
+    sess = BrowserSession(
+        user_id=user.id,
+        session_hash=sha256(plain),
+        csrf_token=new_secret(),
+        expires_at=utcnow() + timedelta(hours=hours),
+    )
+    db.add(sess)
+    db.flush()
+    return sess, plain
+
+
+def create_login_link(db: Session, user: User, minutes: float = 60.0) -> str:
+    plain = new_secret()
+    db.add(
+        LoginLink(user_id=user.id, token_hash=sha256(plain), expires_at=utcnow() + timedelta(minutes=minutes))
+    )
+    db.flush()
+    return plain
+
+
+def redeem_login_link(db: Session, plain: str) -> User | None:
+    link = db.scalar(select(LoginLink).where(LoginLink.token_hash == sha256(plain)).with_for_update())
+    if link is None or link.used_at is not None or _aware(link.expires_at) < utcnow():
+        return None
+    link.used_at = utcnow()
+    return db.get(User, link.user_id)
+
+
+def _aware(ts: datetime) -> datetime:
+    """SQLite returns naive datetimes for timezone-aware columns; they are UTC."""
+    from datetime import UTC
+
+    return ts if ts.tzinfo else ts.replace(tzinfo=UTC)
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who is calling, and how (token or cookie session)."""
+
+    user: User
+    via: str
+    csrf_token: str | None = None
+
+    def can(self, permission: str) -> bool:
+        return permission in PERMISSIONS.get(self.user.role, set())
+
+
+def authenticate(request: Request, db: Session) -> Principal:
+    auth = request.headers.get("authorization", "")
+    if auth:
+        scheme, _, value = auth.partition(" ")
+        if scheme.lower() != "bearer" or not value:
+            raise NotAuthenticated("use 'Authorization: Bearer <token>'")
+        tok = db.scalar(select(ApiToken).where(ApiToken.token_hash == sha256(value.strip())))
+        if tok is None or tok.revoked_at is not None:
+            raise NotAuthenticated("unknown or revoked API token")
+        user = db.get(User, tok.user_id)
+        if user is None or user.disabled:
+            raise NotAuthenticated("the token's user is disabled")
+        return Principal(user, "token")
+    cookie = request.cookies.get(SESSION_COOKIE)
+    if cookie:
+        sess = db.scalar(select(BrowserSession).where(BrowserSession.session_hash == sha256(cookie)))
+        if sess is not None and _aware(sess.expires_at) > utcnow():
+            user = db.get(User, sess.user_id)
+            if user is not None and not user.disabled:
+                if request.method not in ("GET", "HEAD", "OPTIONS"):
+                    sent = request.headers.get(CSRF_HEADER, "")
+                    if not hmac.compare_digest(sent, sess.csrf_token):
+                        raise Forbidden(f"missing or wrong {CSRF_HEADER} header for a cookie session")
+                return Principal(user, "session", sess.csrf_token)
+    raise NotAuthenticated("log in or send 'Authorization: Bearer <token>'")
+
+
+def get_db(request: Request):  # type: ignore[no-untyped-def]
+    """A session per request.  Handlers commit explicitly before they answer, so a response
+    never reports a write that could still fail; anything uncommitted is rolled back."""
+    with request.app.state.db.sessions() as s:
+        try:
+            yield s
+        finally:
+            s.rollback()
+
+
+DbDep = Annotated[Session, Depends(get_db)]
+
+
+def current_principal(request: Request, db: DbDep) -> Principal:
+    return authenticate(request, db)
+
+
+def require(permission: str):  # type: ignore[no-untyped-def]
+    """Dependency: the caller must be authenticated and hold ``permission``."""
+
+    def dep(principal: Annotated[Principal, Depends(current_principal)]) -> Principal:
+        if not principal.can(permission):
+            raise Forbidden(f"role {principal.user.role!r} may not do this (needs {permission!r})")
+        return principal
+
+    return dep
+
+
+Reader = Annotated[Principal, Depends(require("read"))]
+Runner = Annotated[Principal, Depends(require("run"))]
+Reviewer = Annotated[Principal, Depends(require("review"))]
+Admin = Annotated[Principal, Depends(require("admin"))]

@@ -1,0 +1,52 @@
+from __future__ import annotations
+
+from fastapi import APIRouter
+from sqlalchemy import func, select
+
+from app.common import LimitQ, OffsetQ, Page
+from app.errors import NotFound
+from app.models import System, SystemRevision
+from app.security import Admin, DbDep, Reader
+from app.systems import service
+from app.systems.schemas import SystemIn, SystemOut, SystemRevisionOut
+
+router = APIRouter(prefix="/systems", tags=["systems"])
+
+
+@router.get("", response_model=Page[SystemOut])
+def list_systems(db: DbDep, _: Reader, limit: LimitQ = 50, offset: OffsetQ = 0) -> Page[SystemOut]:
+    rows = db.scalars(select(System).order_by(System.id).limit(limit).offset(offset))
+    total = db.scalar(select(func.count(System.id))) or 0
+    return Page(items=[service.out(db, r) for r in rows], total=total, limit=limit, offset=offset)
+
+
+@router.post("", response_model=SystemOut, status_code=201)
+def create_system(body: SystemIn, db: DbDep, who: Admin) -> SystemOut:
+    row = service.create(db, body, who.user.id)
+    db.commit()
+    return service.out(db, row)
+
+
+@router.get("/{system_id}", response_model=SystemOut)
+def get_system(system_id: int, db: DbDep, _: Reader) -> SystemOut:
+    return service.out(db, service.get(db, system_id))
+
+
+@router.post("/{system_id}/revisions", response_model=SystemOut, status_code=201)
+def revise_system(system_id: int, body: SystemIn, db: DbDep, who: Admin) -> SystemOut:
+    row = service.get(db, system_id)
+    service.add_revision(db, row, body, who.user.id)
+    db.commit()
+    return service.out(db, row)
+
+
+@router.get("/{system_id}/revisions/{revision}", response_model=SystemRevisionOut)
+def get_system_revision(system_id: int, revision: int, db: DbDep, _: Reader) -> SystemRevisionOut:
+    rev = db.scalar(
+        select(SystemRevision).where(
+            SystemRevision.system_id == system_id, SystemRevision.revision == revision
+        )
+    )
+    if rev is None:
+        raise NotFound(f"system {system_id} has no revision {revision}")
+    return SystemRevisionOut.model_validate(rev)

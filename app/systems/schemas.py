@@ -1,0 +1,41 @@
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+from app.common import Out
+
+
+class SystemIn(BaseModel):
+    document: dict[str, Any] = Field(description="a system file (README 'System file')")
+    warn_alpha_hat: float | None = Field(None, description="flag analyses whose min alpha_hat is below this")
+    warn_margin_mm: float | None = Field(
+        None, description="flag analyses whose min margin (mm) is below this"
+    )
+    comment: str | None = Field(None, max_length=2000)
+
+
+class RevisionOut(Out):
+    id: int
+    revision: int
+    sha256: str
+    comment: str | None
+    created_by: int | None
+    created_at: datetime
+
+
+class SystemRevisionOut(RevisionOut):
+    system_id: int
+    document: dict[str, Any]
+    warn_alpha_hat: float | None
+    warn_margin_mm: float | None
+
+
+class SystemOut(BaseModel):
+    id: int
+    name: str
+    created_at: datetime
+    latest: SystemRevisionOut
+    revisions: list[RevisionOut]

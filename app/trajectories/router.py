@@ -1,0 +1,149 @@
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated
+
+from fastapi import APIRouter, Header, Request, Response
+from sqlalchemy import func, select
+from starlette.concurrency import run_in_threadpool
+from starlette.datastructures import UploadFile
+
+from app.common import LimitQ, OffsetQ, Page
+from app.errors import Unprocessable
+from app.models import Trajectory
+from app.security import DbDep, Reader, Runner
+from app.systems.service import default_system_id
+from app.trajectories import service
+from app.trajectories.schemas import TrajectoryOut
+
+router = APIRouter(prefix="/trajectories", tags=["trajectories"])
+
+UPLOAD_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["file"],
+                    "properties": {
+                        "file": {"type": "string", "format": "binary"},
+                        "name": {"type": "string"},
+                    },
+                }
+            },
+            "application/json": {"schema": {"type": "object", "description": "ROS 2 JointTrajectory"}},
+            "text/csv": {"schema": {"type": "string"}},
+        },
+    }
+}
+
+
+@router.post(
+    "",
+    response_model=TrajectoryOut,
+    status_code=201,
+    openapi_extra=UPLOAD_BODY,
+    responses={200: {"description": "an earlier upload with the same Idempotency-Key"}},
+)
+async def upload_trajectory(
+    request: Request,
+    response: Response,
+    who: Runner,
+    db: DbDep,
+    system_id: int | None = None,
+    name: str | None = None,
+    idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
+) -> TrajectoryOut:
+    """Upload a trajectory: multipart field ``file`` (CSV or JSON), or the file as the body
+    (``application/json`` for ROS 2 JointTrajectory, ``text/csv``)."""
+    ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if ctype == "multipart/form-data":
+        form = await request.form(max_files=1, max_fields=10)
+        file = form.get("file")
+        if not isinstance(file, UploadFile):
+            raise Unprocessable(
+                "multipart upload needs the field 'file'", errors=[{"field": "file", "message": "missing"}]
+            )
+        data = await file.read()
+        fname = name or str(form.get("name") or file.filename or "upload")
+        ftype = file.content_type or ""
+    elif ctype in ("application/json", "text/csv"):
+        data = await request.body()
+        fname = name or ("upload.json" if ctype == "application/json" else "upload.csv")
+        ftype = ctype
+    else:
+        raise Unprocessable(
+            f"unsupported content type {ctype!r}",
+            errors=[
+                {"field": "content-type", "message": "use multipart/form-data, application/json or text/csv"}
+            ],
+        )
+    settings = request.app.state.settings
+
+    def store() -> tuple[Trajectory, bool]:
+        sid = system_id if system_id is not None else default_system_id(db)
+        row, created = service.upload(
+            db,
+            data=data,
+            name=fname,
+            content_type=ftype,
+            system_id=sid,
+            user_id=who.user.id,
+            idempotency_key=idempotency_key,
+            max_samples=settings.max_samples,
+        )
+        db.commit()
+        return row, created
+
+    row, created = await run_in_threadpool(store)
+    if not created:
+        response.status_code = 200
+    return TrajectoryOut.model_validate(row)
+
+
+@router.get("", response_model=Page[TrajectoryOut])
+def list_trajectories(
+    db: DbDep,
+    _: Reader,
+    limit: LimitQ = 50,
+    offset: OffsetQ = 0,
+    name: str | None = None,
+    sha256: str | None = None,
+    created_after: datetime | None = None,
+    created_before: datetime | None = None,
+) -> Page[TrajectoryOut]:
+    q = select(Trajectory)
+    if name:
+        q = q.where(Trajectory.name.contains(name, autoescape=True))
+    if sha256:
+        q = q.where(Trajectory.sha256 == sha256.lower())
+    if created_after:
+        q = q.where(Trajectory.created_at >= created_after)
+    if created_before:
+        q = q.where(Trajectory.created_at < created_before)
+    total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
+    rows = db.scalars(q.order_by(Trajectory.id.desc()).limit(limit).offset(offset))
+    return Page(
+        items=[TrajectoryOut.model_validate(r) for r in rows], total=total, limit=limit, offset=offset
+    )
+
+
+@router.get("/{trajectory_id}", response_model=TrajectoryOut)
+def get_trajectory(trajectory_id: int, db: DbDep, _: Reader) -> TrajectoryOut:
+    return TrajectoryOut.model_validate(service.get(db, trajectory_id))
+
+
+@router.get(
+    "/{trajectory_id}/original",
+    response_class=Response,
+    responses={200: {"content": {"application/octet-stream": {}}}},
+)
+def download_original(trajectory_id: int, db: DbDep, _: Reader) -> Response:
+    """The uploaded bytes, unchanged (check them against ``sha256``)."""
+    row = service.get(db, trajectory_id)
+    return Response(
+        row.original,
+        media_type=row.content_type or "application/octet-stream",
+        headers={"Content-Disposition": f'attachment; filename="{row.name}"'},
+    )

@@ -1,0 +1,99 @@
+"""Uploads: keep the bytes and their SHA-256, parse and validate with the engine, store arrays."""
+
+from __future__ import annotations
+
+import hashlib
+
+from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from app import audit
+from app.errors import Conflict, NotFound, Unprocessable
+from app.models import Trajectory
+from app.storage import trajectory_to_npz
+from app.systems.service import latest_revision
+from core.system import load_system
+from core.trajectory import read_trajectory
+
+
+def _fmt(name: str, content_type: str) -> str | None:
+    if name.lower().endswith(".json") or "json" in content_type:
+        return "json"
+    if name.lower().endswith(".csv") or "csv" in content_type:
+        return "csv"
+    return None
+
+
+def find_idempotent(db: Session, user_id: int, key: str, sha: str) -> Trajectory | None:
+    row = db.scalar(
+        select(Trajectory).where(Trajectory.created_by == user_id, Trajectory.idempotency_key == key)
+    )
+    if row is not None and row.sha256 != sha:
+        raise Conflict(f"Idempotency-Key {key!r} was used for a different upload (trajectory {row.id})")
+    return row
+
+
+def upload(
+    db: Session,
+    *,
+    data: bytes,
+    name: str,
+    content_type: str,
+    system_id: int,
+    user_id: int,
+    idempotency_key: str | None,
+    max_samples: int,
+) -> tuple[Trajectory, bool]:
+    """Store one upload; returns (row, created).  A retried upload with the same key returns
+    the first row."""
+    sha = hashlib.sha256(data).hexdigest()
+    if idempotency_key:
+        existing = find_idempotent(db, user_id, idempotency_key, sha)
+        if existing is not None:
+            return existing, False
+    system = load_system(latest_revision(db, system_id).document)
+    traj = read_trajectory(
+        data,
+        n_joints=system.n_joints,
+        joint_names=system.joint_names,
+        fmt=_fmt(name, content_type),
+        source=name,
+    )  # type: ignore[arg-type]
+    if traj.n_samples > max_samples:
+        raise Unprocessable(
+            f"{name}: {traj.n_samples} samples, the limit is {max_samples}",
+            errors=[{"field": "file", "message": "too many samples"}],
+        )
+    row = Trajectory(
+        name=name,
+        content_type=content_type,
+        original=data,
+        sha256=sha,
+        arrays=trajectory_to_npz(traj),
+        n_samples=traj.n_samples,
+        n_joints=traj.n_joints,
+        duration_s=traj.duration_s,
+        derived=list(traj.derived),
+        idempotency_key=idempotency_key,
+        created_by=user_id,
+    )
+    db.add(row)
+    try:
+        db.flush()
+    except IntegrityError:  # a concurrent retry with the same key won the race
+        db.rollback()
+        if idempotency_key:
+            existing = find_idempotent(db, user_id, idempotency_key, sha)
+            if existing is not None:
+                return existing, False
+        raise
+    audit.record(db, user_id, "upload", "trajectory", row.id, name=name, sha256=sha)
+    return row, True
+
+
+def get(db: Session, trajectory_id: int) -> Trajectory:
+    row = db.get(Trajectory, trajectory_id)
+    if row is None:
+        raise NotFound(f"no trajectory {trajectory_id}")
+    return row

@@ -1,0 +1,1 @@
+"""Durable analysis jobs: rows in the database are the truth; queues only deliver work."""

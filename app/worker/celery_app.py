@@ -1,0 +1,60 @@
+"""Scale-out: Celery workers on any number of machines, Redis as broker, PostgreSQL shared.
+
+The task only carries an analysis id; the row is the truth (``app.worker.jobs``).  ``acks_late``
+and ``reject_on_worker_lost`` make a killed worker's message come back; the API process also
+re-sends ids whose lease expired or that sat queued too long (a lost message), and the claim
+makes any duplicate delivery a no-op.
+
+Run a worker: ``tipover worker`` (with TIPOVER_WORKER=celery, TIPOVER_DATABASE_URL, TIPOVER_BROKER_URL).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from functools import lru_cache
+
+from celery import Celery
+
+from app.config import Settings
+from app.db import Database
+
+settings = Settings()
+celery = Celery("tipover", broker=settings.broker_url)
+celery.conf.update(
+    task_acks_late=True,
+    task_reject_on_worker_lost=True,
+    worker_prefetch_multiplier=1,
+    task_default_queue="tipover-analyses",
+    broker_transport_options={"visibility_timeout": max(4 * settings.lease_s, 60)},
+    broker_connection_retry_on_startup=True,
+    task_ignore_result=True,
+)
+
+
+@lru_cache(maxsize=1)
+def _db() -> Database:
+    return Database(Settings())
+
+
+@celery.task(name="tipover.run_analysis")
+def run_analysis_task(analysis_id: int) -> str:
+    from app.worker.jobs import claim, run_analysis
+
+    s = Settings()
+    db = _db()
+    worker_id = f"{socket.gethostname()}:{os.getpid()}:celery"
+    if not claim(db, analysis_id, worker_id, s.lease_s):
+        return "skipped"  # finished already, or a live worker holds it
+    return run_analysis(
+        db,
+        analysis_id,
+        worker_id,
+        lease_s=s.lease_s,
+        max_attempts=s.max_attempts,
+        timeout_s=s.analysis_timeout_s,
+    )
+
+
+def enqueue(analysis_id: int) -> None:
+    run_analysis_task.apply_async(args=(analysis_id,), retry=False)

@@ -1,0 +1,106 @@
+"""Embedded workers: processes started by ``tipover serve`` that poll the analyses table.
+
+CPU-bound analyses run here, never in the API process.  A worker exits when its parent dies
+(so a killed server leaves no orphans computing); a worker killed mid-job leaves its row
+``running`` with a lease that expires, and any worker then claims it again.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import signal
+import socket
+import time
+from multiprocessing.synchronize import Event
+
+from app.config import Settings
+from app.db import Database
+from app.worker.jobs import claim_next, run_analysis
+
+log = logging.getLogger("tipover.worker")
+POLL_S = 0.1
+
+
+def worker_loop(
+    settings: Settings,
+    name: str,
+    stop: Event | None = None,
+    parent_pid: int | None = None,
+    max_jobs: int | None = None,
+) -> int:
+    """Claim and run analyses until ``stop`` is set or the parent process is gone; returns the
+    number of jobs run."""
+    db = Database(settings)
+    worker_id = f"{socket.gethostname()}:{os.getpid()}:{name}"
+    done = 0
+    try:
+        while not (stop is not None and stop.is_set()):
+            if parent_pid is not None and os.getppid() != parent_pid:
+                break
+            aid = claim_next(db, worker_id, settings.lease_s)
+            if aid is None:
+                time.sleep(POLL_S)
+                continue
+            status = run_analysis(
+                db,
+                aid,
+                worker_id,
+                lease_s=settings.lease_s,
+                max_attempts=settings.max_attempts,
+                timeout_s=settings.analysis_timeout_s,
+            )
+            log.info("analysis %s: %s", aid, status)
+            done += 1
+            if max_jobs is not None and done >= max_jobs:
+                break
+    finally:
+        db.engine.dispose()
+    return done
+
+
+def _child(settings: Settings, name: str, stop: Event, parent_pid: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us through `stop`
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    from core.analysis import warm_up
+    from core.system import load_system
+
+    warm_up(load_system())
+    worker_loop(settings, name, stop, parent_pid)
+
+
+class WorkerPool:
+    """N worker processes, restarted if one dies."""
+
+    def __init__(self, settings: Settings, n: int) -> None:
+        self.settings, self.n = settings, n
+        self.ctx = mp.get_context("spawn")
+        self.stop = self.ctx.Event()
+        self.procs: list[mp.process.BaseProcess] = []
+
+    def _spawn(self, i: int) -> mp.process.BaseProcess:
+        p = self.ctx.Process(
+            target=_child,
+            args=(self.settings, f"w{i}", self.stop, os.getpid()),
+            name=f"tipover-worker-{i}",
+            daemon=True,
+        )
+        p.start()
+        return p
+
+    def start(self) -> None:
+        self.procs = [self._spawn(i) for i in range(self.n)]
+
+    def check(self) -> None:
+        for i, p in enumerate(self.procs):
+            if not p.is_alive() and not self.stop.is_set():
+                log.warning("worker %s exited (%s); restarting", p.name, p.exitcode)
+                self.procs[i] = self._spawn(i)
+
+    def shutdown(self, timeout: float = 10.0) -> None:
+        self.stop.set()
+        for p in self.procs:
+            p.join(timeout)
+            if p.is_alive():
+                p.terminate()

@@ -1,0 +1,179 @@
+"""Claiming, running and finishing analysis jobs, exactly once in effect.
+
+An analysis row is claimable when ``queued``, or ``running`` with an expired lease (its worker
+died).  Claiming is one atomic UPDATE (``FOR UPDATE SKIP LOCKED`` on PostgreSQL; SQLite
+serialises writers).  A worker extends its lease while it computes; it finishes with an UPDATE
+fenced on ``claimed_by`` and ``status = 'running'`` that writes the summary and inserts the
+timeline row in the same transaction, so a worker that lost its lease (and was replaced) writes
+nothing, and no analysis gets two results.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+import traceback
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import or_, select, update
+
+from app.db import Database
+from app.models import Analysis, AnalysisResult, ParameterSetRevision, SystemRevision, Trajectory, utcnow
+
+log = logging.getLogger("tipover.worker")
+
+
+def _claimable(now):  # type: ignore[no-untyped-def]
+    return or_(Analysis.status == "queued", (Analysis.status == "running") & (Analysis.lease_until < now))
+
+
+def claim_next(db: Database, worker_id: str, lease_s: float) -> int | None:
+    """Claim the oldest claimable analysis; its id, or None when there is nothing to do."""
+    now = utcnow()
+    pick = (
+        select(Analysis.id)
+        .where(_claimable(now))
+        .order_by(Analysis.id)
+        .limit(1)
+        .with_for_update(skip_locked=True)
+        .scalar_subquery()
+    )
+    return _claim(db, Analysis.id == pick, now, worker_id, lease_s)
+
+
+def claim(db: Database, analysis_id: int, worker_id: str, lease_s: float) -> bool:
+    """Claim one given analysis (Celery delivers ids); False if done or held by a live worker."""
+    return _claim(db, Analysis.id == analysis_id, utcnow(), worker_id, lease_s) is not None
+
+
+def _claim(db: Database, which, now, worker_id: str, lease_s: float) -> int | None:  # type: ignore[no-untyped-def]
+    stmt = (
+        update(Analysis)
+        .where(which, _claimable(now))
+        .values(
+            status="running",
+            claimed_by=worker_id,
+            lease_until=now + timedelta(seconds=lease_s),
+            attempts=Analysis.attempts + 1,
+            started_at=now,
+            progress=0.0,
+        )
+        .returning(Analysis.id)
+        .execution_options(synchronize_session=False)
+    )
+    with db.session() as s:
+        return s.execute(stmt).scalar_one_or_none()
+
+
+def heartbeat(
+    db: Database, analysis_id: int, worker_id: str, lease_s: float, progress: float | None = None
+) -> bool:
+    values: dict[str, Any] = {"lease_until": utcnow() + timedelta(seconds=lease_s)}
+    if progress is not None:
+        values["progress"] = progress
+    with db.session() as s:
+        res = s.execute(
+            update(Analysis)
+            .where(Analysis.id == analysis_id, Analysis.claimed_by == worker_id, Analysis.status == "running")
+            .values(**values)
+        )
+        return res.rowcount == 1
+
+
+def _finish(
+    db: Database, analysis_id: int, worker_id: str, values: dict[str, Any], result: AnalysisResult | None
+) -> bool:
+    with db.session() as s:
+        res = s.execute(
+            update(Analysis)
+            .where(Analysis.id == analysis_id, Analysis.claimed_by == worker_id, Analysis.status == "running")
+            .values(finished_at=utcnow(), lease_until=None, **values)
+        )
+        if res.rowcount != 1:
+            s.rollback()
+            log.warning("analysis %s: lease lost by %s, result dropped", analysis_id, worker_id)
+            return False
+        if result is not None:
+            s.add(result)
+        return True
+
+
+class _Lease:
+    """Keeps a job's lease alive from a thread while the engine computes."""
+
+    def __init__(self, db: Database, analysis_id: int, worker_id: str, lease_s: float) -> None:
+        self.args = (db, analysis_id, worker_id, lease_s)
+        self.stop = threading.Event()
+        self.progress: float | None = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        interval = self.args[3] / 3
+        while not self.stop.wait(interval):
+            heartbeat(*self.args, progress=self.progress)
+
+    def __enter__(self) -> _Lease:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self.thread.join()
+
+
+def run_analysis(
+    db: Database, analysis_id: int, worker_id: str, *, lease_s: float, max_attempts: int, timeout_s: float
+) -> str:
+    """Compute a claimed analysis and store the outcome; returns the final status."""
+    from app.analyses.compute import compute
+
+    with db.session() as s:
+        a = s.get(Analysis, analysis_id)
+        assert a is not None
+        if a.attempts > max_attempts:
+            err = {"message": f"gave up after {a.attempts - 1} attempts whose workers stopped mid-job"}
+            return (
+                "failed"
+                if _finish(db, analysis_id, worker_id, {"status": "failed", "error": err}, None)
+                else "lost"
+            )
+        traj = s.get(Trajectory, a.trajectory_id)
+        sysrev = s.get(SystemRevision, a.system_revision_id)
+        prev = s.get(ParameterSetRevision, a.parameter_set_revision_id)
+        inputs = (traj, sysrev, prev, dict(a.options or {}))
+    t0 = time.perf_counter()
+    with _Lease(db, analysis_id, worker_id, lease_s) as lease:
+        try:
+            heartbeat(db, analysis_id, worker_id, lease_s, progress=0.1)
+            outcome = compute(*inputs, timeout_s=timeout_s, progress=lambda p: setattr(lease, "progress", p))
+        except Exception as exc:  # the engine refused the input or failed: record it, never crash
+            err = getattr(exc, "to_dict", None)
+            error = err() if callable(err) else {"message": f"{type(exc).__name__}: {exc}"}
+            if not callable(err):
+                log.error("analysis %s failed:\n%s", analysis_id, traceback.format_exc())
+            ok = _finish(db, analysis_id, worker_id, {"status": "failed", "error": error}, None)
+            return "failed" if ok else "lost"
+    values = outcome.row_values | {"status": "done", "progress": 1.0, "compute_s": time.perf_counter() - t0}
+    result = AnalysisResult(analysis_id=analysis_id, timeline=outcome.timeline, columns=outcome.columns)
+    return "done" if _finish(db, analysis_id, worker_id, values, result) else "lost"
+
+
+def expired_or_stuck(db: Database, older_than_s: float) -> list[int]:
+    """Ids a queue should deliver again: leases expired, or queued longer than ``older_than_s``."""
+    now = utcnow()
+    with db.session() as s:
+        return list(
+            s.scalars(
+                select(Analysis.id)
+                .where(
+                    or_(
+                        (Analysis.status == "running") & (Analysis.lease_until < now),
+                        (Analysis.status == "queued")
+                        & (Analysis.created_at < now - timedelta(seconds=older_than_s)),
+                    )
+                )
+                .order_by(Analysis.id)
+            )
+        )

@@ -1,0 +1,218 @@
+"""The REST API end to end on SQLite and PostgreSQL: upload, analyse, read, review."""
+
+from __future__ import annotations
+
+import io
+import json
+import threading
+
+import numpy as np
+import pyarrow.csv as pc
+
+from core.presets.make_examples import quintic
+
+from .conftest import run_worker
+
+API = "/api/v1"
+
+
+def csv_bytes(T: float = 0.2, rate: float = 500.0) -> bytes:
+    t, q, qd, qdd = quintic(T, rate)
+    header = ["t"] + [f"{p}{j + 1}" for p in ("q", "qd", "qdd") for j in range(6)]
+    rows = [",".join(map(repr, map(float, r))) for r in np.column_stack([t, q, qd, qdd])]
+    return ("\n".join([",".join(header), *rows]) + "\n").encode()
+
+
+def test_health_needs_no_login(service):
+    r = service.client.get(f"{API}/health")
+    assert r.status_code == 200 and r.json()["status"] == "ok"
+
+
+def test_upload_analyse_timeline_review(demo):
+    c, ed, op = demo.client, demo.as_("editor"), demo.as_("operator")
+    data = csv_bytes()
+    r = c.post(f"{API}/trajectories", files={"file": ("fast.csv", data, "text/csv")}, headers=ed)
+    assert r.status_code == 201, r.text
+    traj = r.json()
+    assert traj["n_samples"] == 101 and traj["n_joints"] == 6
+    import hashlib
+
+    assert traj["sha256"] == hashlib.sha256(data).hexdigest()
+    assert c.get(f"{API}/trajectories/{traj['id']}/original", headers=ed).content == data
+
+    r = c.post(f"{API}/analyses", json={"trajectory_id": traj["id"]}, headers=ed)
+    assert r.status_code == 202 and r.json()["status"] == "queued"
+    aid = r.json()["id"]
+    assert run_worker(demo, jobs=5) == 5  # 4 demo analyses + ours
+    a = c.get(f"{API}/analyses/{aid}", headers=ed).json()
+    assert a["status"] == "done" and a["verdict"] == "unstable" and a["flagged"]
+    assert a["review_state"] == "pending"
+    assert a["summary"]["samples"] == 101 and a["summary"]["unstable_intervals"]
+
+    tl = c.get(f"{API}/analyses/{aid}/timeline?format=csv", headers=ed)
+    assert tl.status_code == 200
+    table = pc.read_csv(io.BytesIO(tl.content))
+    assert table.num_rows == 101 and "alpha_hat" in table.column_names
+    assert min(table["alpha_hat"].to_pylist()) == a["min_alpha_hat"]
+    js = c.get(f"{API}/analyses/{aid}/timeline?format=json", headers=ed).json()
+    assert js["alpha_hat"] == table["alpha_hat"].to_pylist()
+
+    queue = c.get(f"{API}/analyses?flagged=true&review_state=pending", headers=op).json()
+    assert aid in [x["id"] for x in queue["items"]]
+    r = c.post(
+        f"{API}/analyses/{aid}/reviews", json={"decision": "rejected", "comment": "too fast"}, headers=op
+    )
+    assert r.status_code == 201
+    assert c.get(f"{API}/analyses/{aid}", headers=op).json()["review_state"] == "rejected"
+    assert [x["decision"] for x in c.get(f"{API}/analyses/{aid}/reviews", headers=op).json()] == ["rejected"]
+
+
+def test_wait_returns_the_finished_result(demo):
+    c, ed = demo.client, demo.as_("editor")
+    tid = c.post(
+        f"{API}/trajectories", content=csv_bytes(1.0), headers=ed | {"content-type": "text/csv"}
+    ).json()["id"]
+    worker = threading.Thread(target=run_worker, args=(demo, 5))
+    worker.start()
+    r = c.post(f"{API}/analyses?wait=30", json={"trajectory_id": tid}, headers=ed)
+    worker.join()
+    assert r.status_code == 200 and r.json()["status"] == "done"
+
+
+def test_idempotent_upload(demo):
+    c, ed = demo.client, demo.as_("editor")
+    key = {"Idempotency-Key": "abc-123"}
+    first = c.post(
+        f"{API}/trajectories", files={"file": ("a.csv", csv_bytes(), "text/csv")}, headers=ed | key
+    )
+    again = c.post(
+        f"{API}/trajectories", files={"file": ("a.csv", csv_bytes(), "text/csv")}, headers=ed | key
+    )
+    assert first.status_code == 201 and again.status_code == 200
+    assert first.json()["id"] == again.json()["id"]
+    assert c.get(f"{API}/trajectories?limit=100", headers=ed).json()["total"] == 5  # 4 demo + 1
+    other = c.post(
+        f"{API}/trajectories", files={"file": ("b.csv", csv_bytes(0.3), "text/csv")}, headers=ed | key
+    )
+    assert other.status_code == 409
+
+
+def test_json_body_upload_and_engine_errors_name_the_row(demo):
+    c, ed = demo.client, demo.as_("editor")
+    doc = {
+        "joint_names": [f"joint{i}" for i in range(1, 7)],
+        "points": [
+            {"positions": [0.0] * 6, "time_from_start": {"sec": 0, "nanosec": k * 10_000_000}}
+            for k in range(10)
+        ],
+    }
+    r = c.post(f"{API}/trajectories", json=doc, headers=ed)
+    assert r.status_code == 201 and r.json()["derived"] == ["qd", "qdd"]
+    bad = b"t,q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0,0\n0.01,0,zz,0,0,0,0\n"
+    r = c.post(f"{API}/trajectories", files={"file": ("bad.csv", bad, "text/csv")}, headers=ed)
+    assert r.status_code == 422
+    p = r.json()
+    assert r.headers["content-type"].startswith("application/problem+json")
+    assert p["errors"][0]["row"] == 3 and p["errors"][0]["column"] == "q2"
+    assert c.get(f"{API}/trajectories?limit=100", headers=ed).json()["total"] == 5  # nothing half-written
+
+
+def test_system_and_parameter_revisions_and_reanalysis(demo):
+    c, admin, ed = demo.client, demo.as_("admin"), demo.as_("editor")
+    system = c.get(f"{API}/systems/1", headers=ed).json()
+    doc = system["latest"]["document"]
+    doc["platform"]["bodies"][0]["mass"] = 90.0
+    r = c.post(
+        f"{API}/systems/1/revisions", json={"document": doc, "comment": "heavier battery"}, headers=admin
+    )
+    assert r.status_code == 201 and r.json()["latest"]["revision"] == 2
+    assert (
+        c.get(f"{API}/systems/1/revisions/1", headers=ed).json()["document"]["platform"]["bodies"][0]["mass"]
+        == 60.0
+    )
+
+    ps = c.get(f"{API}/parameter-sets/1", headers=ed).json()
+    params = ps["latest"]["document"]
+    params["links"][5][9] += 1.0
+    r = c.post(
+        f"{API}/parameter-sets/1/revisions",
+        json={"document": params, "reanalyze_trajectory_ids": [1, 2]},
+        headers=admin,
+    )
+    assert r.status_code == 201, r.text
+    body = r.json()
+    assert body["latest"]["revision"] == 2 and len(body["reanalysis_ids"]) == 2
+    run_worker(demo, jobs=6)
+    for aid in body["reanalysis_ids"]:
+        a = c.get(f"{API}/analyses/{aid}", headers=ed).json()
+        assert a["status"] == "done"
+        assert a["parameter_set_revision_id"] == body["latest"]["id"]
+    r = c.post(f"{API}/systems", json={"document": {"name": "x"}}, headers=admin)
+    assert r.status_code == 422 and r.json()["errors"][0]["field"]
+
+
+def test_bad_requests_are_4xx_problem_json(demo):
+    c, ed = demo.client, demo.as_("editor")
+    for method, url, kw, code in [
+        ("get", f"{API}/analyses/999999", {}, 404),
+        ("post", f"{API}/analyses", {"json": {"trajectory_id": 999}}, 404),
+        ("post", f"{API}/analyses", {"json": {"trajectory_id": "x"}}, 422),
+        ("post", f"{API}/analyses", {"json": {"trajectory_id": 1, "options": {"nominal": -1}}}, 422),
+        ("get", f"{API}/analyses?limit=0", {}, 422),
+        ("get", f"{API}/analyses/1/timeline", {}, 409),
+        (
+            "post",
+            f"{API}/trajectories",
+            {"content": b"\x00\x01", "headers": {"content-type": "image/png"}},
+            422,
+        ),
+        (
+            "post",
+            f"{API}/analyses/1/reviews",
+            {"json": {"decision": "maybe"}, "headers": demo.as_("operator")},
+            422,
+        ),
+    ]:
+        r = getattr(c, method)(url, headers=ed | kw.pop("headers", {}), **kw)
+        assert r.status_code == code, (url, r.status_code, r.text)
+        assert r.headers["content-type"].startswith("application/problem+json")
+        assert json.loads(r.text)["status"] == code
+
+
+def test_body_limit(tmp_path, request):
+    from fastapi.testclient import TestClient
+
+    from app.db import upgrade
+    from app.main import create_app
+
+    from .conftest import make_settings
+
+    s = make_settings("sqlite", tmp_path, request, max_upload_bytes=1000)
+    upgrade(s)
+    with TestClient(create_app(s)) as c:
+        r = c.post(f"{API}/trajectories", content=b"x" * 5000, headers={"content-type": "text/csv"})
+        assert r.status_code == 413
+
+
+def test_unmigrated_database_is_refused_with_the_fix(tmp_path):
+    import pytest
+
+    from app.config import Settings
+    from app.errors import NotMigratedError
+    from app.main import create_app
+
+    with pytest.raises(NotMigratedError, match="tipover db upgrade"):
+        create_app(Settings(data_dir=tmp_path))
+
+
+def test_migrations_down_and_up(settings):
+    from sqlalchemy import inspect
+
+    from app.db import Database, downgrade, upgrade
+
+    downgrade(settings, "base")
+    db = Database(settings)
+    assert set(inspect(db.engine).get_table_names()) <= {"alembic_version"}
+    upgrade(settings)
+    assert {"analyses", "trajectories", "reviews", "audit_log"} <= set(inspect(db.engine).get_table_names())
+    db.engine.dispose()
