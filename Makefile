@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: help demo test lint bench clean
+.PHONY: help serve demo test lint bench clean
 
 help:  ## list the tasks
 	@grep -E '^[a-z]+:.*##' $(MAKEFILE_LIST) | sed -E 's/:.*## /\t/'
@@ -14,6 +14,9 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
 	touch $(STAMP)
+
+serve: $(STAMP)  ## the service with embedded defaults (SQLite in ./data, workers, demo data)
+	$(BIN)/tipover serve
 
 demo: $(STAMP)  ## analyse the bundled thesis §5.4 example (q1 quintic, T = 0.5 s) with the CLI
 	mkdir -p out

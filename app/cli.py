@@ -66,18 +66,34 @@ def serve(args: argparse.Namespace) -> int:
 
 
 def _maintain(state, pool, stop: threading.Event) -> None:  # type: ignore[no-untyped-def]
-    """Restart dead embedded workers; in Celery mode re-send expired or long-queued analyses."""
-    from app.analyses.service import dispatch
-    from app.worker.jobs import expired_or_stuck
+    """Restart dead embedded workers; in Celery mode re-send analyses whose worker died (lease
+    expired) and, when the broker's queue is empty, those queued too long (a lost message;
+    while the queue still holds a backlog their messages are in it, and re-sending the whole
+    backlog on every tick would pile up duplicates in front of new work).  A failing tick (the
+    database or the broker away) is logged and retried on the next one."""
+    import logging
 
+    from app.analyses.service import dispatch
+    from app.worker.jobs import expired, stuck
+
+    log = logging.getLogger("tipover")
     settings = state.settings
+    period = max(int(settings.lease_s), 1)
     tick = 0
     while not stop.wait(1.0):
         tick += 1
-        if pool is not None:
-            pool.check()
-        if settings.worker == "celery" and tick % max(int(settings.lease_s), 1) == 0:
-            dispatch(state, expired_or_stuck(state.db, older_than_s=2 * settings.lease_s))
+        try:
+            if pool is not None:
+                pool.check()
+            if settings.worker == "celery" and tick % period == 0:
+                from app.worker.celery_app import waiting
+
+                ids = expired(state.db)
+                if waiting() == 0:
+                    ids = sorted({*ids, *stuck(state.db, older_than_s=2 * settings.lease_s)})
+                dispatch(state, ids)
+        except Exception:
+            log.exception("maintenance tick failed; retrying")
 
 
 def db_command(args: argparse.Namespace) -> int:
@@ -124,6 +140,10 @@ def token_command(args: argparse.Namespace) -> int:
 def worker_command(args: argparse.Namespace) -> int:
     settings = _settings(args)
     if settings.worker == "celery":
+        import os
+
+        if args.data_dir:  # the tasks read their settings from the environment
+            os.environ["TIPOVER_DATA_DIR"] = args.data_dir
         from app.worker.celery_app import celery
 
         celery.worker_main(

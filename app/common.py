@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+from datetime import UTC, datetime
 from typing import Annotated, Any, Generic, TypeVar
 
+from annotated_types import Interval
 from fastapi import Query
-from pydantic import BaseModel, ConfigDict
+from pydantic import AfterValidator, BaseModel, ConfigDict, field_validator
 
 T = TypeVar("T")
 
@@ -19,8 +21,36 @@ class Page(BaseModel, Generic[T]):
     offset: int
 
 
+def as_utc(ts: datetime) -> datetime:
+    """The same instant in UTC; a naive timestamp is taken as UTC (SQLite hands back naive
+    datetimes for timezone-aware columns, and stores what it is given without the offset)."""
+    if ts.tzinfo is None:
+        return ts.replace(tzinfo=UTC)
+    try:
+        return ts.astimezone(UTC)
+    except OverflowError:
+        raise ValueError("timestamp out of range") from None
+
+
+# A timestamp filter: compared in UTC on every database (SQLite would ignore the offset).
+UtcDateTime = Annotated[datetime, AfterValidator(as_utc)]
+
+
 class Out(BaseModel):
     model_config = ConfigDict(from_attributes=True)
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _utc(cls, v: Any) -> Any:
+        """Timestamps are answered in UTC, with the offset, on every database."""
+        return as_utc(v) if isinstance(v, datetime) else v
+
+
+# Row ids (path, query and body): positive and within BIGINT, so a huge number is a 422
+# instead of a driver overflow (SQLite and psycopg raise on integers over 64 bits).
+DB_INT_MAX = 2**63 - 1
+Id = Annotated[int, Interval(ge=1, le=DB_INT_MAX)]
+Revision = Annotated[int, Interval(ge=1, le=2**31 - 1)]  # an INTEGER column
 
 
 LimitQ = Annotated[int, Query(ge=1, le=500, description="page size")]

@@ -12,14 +12,17 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.config import Settings
 from app.errors import NotMigratedError
 
-ROOT = Path(__file__).resolve().parents[1]
+MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 
 
 def make_engine(settings: Settings) -> Engine:
     """SQLite gets WAL, foreign keys and a busy timeout (several worker processes write)."""
     if settings.is_sqlite:
         settings.data_dir.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(settings.sqlalchemy_url, connect_args={"timeout": 30})
+        # connections to a local file are cheap: enough for every API and worker thread
+        engine = create_engine(
+            settings.sqlalchemy_url, connect_args={"timeout": 30}, pool_size=20, max_overflow=60
+        )
 
         @event.listens_for(engine, "connect")
         def _pragmas(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
@@ -31,14 +34,14 @@ def make_engine(settings: Settings) -> Engine:
             cur.close()
 
         return engine
-    return create_engine(settings.sqlalchemy_url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(settings.sqlalchemy_url, pool_pre_ping=True, pool_size=10, max_overflow=40)
 
 
 def alembic_config(url: str):  # type: ignore[no-untyped-def]
     from alembic.config import Config
 
     cfg = Config()
-    cfg.set_main_option("script_location", str(ROOT / "alembic"))
+    cfg.set_main_option("script_location", str(MIGRATIONS))
     cfg.set_main_option("sqlalchemy.url", url.replace("%", "%%"))
     return cfg
 

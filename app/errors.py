@@ -2,7 +2,8 @@
 
 Domain code raises :class:`AppError` subclasses (or the engine's :class:`core.InputError`,
 which maps to 422 with its row/column/field); request validation errors become 422 with the
-field path; anything unexpected becomes a 500 without internals (logged with its trace).
+field path, and so does a value the database refuses (``DataError``); anything unexpected
+becomes a 500 without internals (logged with its trace).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import DataError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from core.errors import InputError
@@ -90,6 +92,14 @@ def install_handlers(app: FastAPI) -> None:
             errors.append({"field": ".".join(loc), "message": e.get("msg", "invalid")})
         detail = "; ".join(f"{x['field']}: {x['message']}" for x in errors[:5])
         return problem(422, "Invalid request", detail, errors)
+
+    @app.exception_handler(DataError)
+    async def _data_error(request: Request, exc: DataError) -> JSONResponse:
+        # The database refused a value of the request that validation let through (PostgreSQL:
+        # a NUL character in a text column, a number out of a column's range, Infinity in JSON).
+        reason = str(exc.orig).splitlines()[0] if exc.orig is not None else "invalid value"
+        log.warning("database refused a value on %s %s: %s", request.method, request.url.path, reason)
+        return problem(422, "Invalid input", f"the database cannot store a value of this request: {reason}")
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:

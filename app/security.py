@@ -117,6 +117,14 @@ class Principal:
         return permission in PERMISSIONS.get(self.user.role, set())
 
 
+def _detach(db: Session, user: User) -> User:
+    """End the authentication's read transaction so the request does not hold a pooled
+    connection while it waits (for a form upload, a thread, a ?wait); the user stays usable."""
+    db.expunge(user)
+    db.rollback()
+    return user
+
+
 def authenticate(request: Request, db: Session) -> Principal:
     auth = request.headers.get("authorization", "")
     if auth:
@@ -129,7 +137,7 @@ def authenticate(request: Request, db: Session) -> Principal:
         user = db.get(User, tok.user_id)
         if user is None or user.disabled:
             raise NotAuthenticated("the token's user is disabled")
-        return Principal(user, "token")
+        return Principal(_detach(db, user), "token")
     cookie = request.cookies.get(SESSION_COOKIE)
     if cookie:
         sess = db.scalar(select(BrowserSession).where(BrowserSession.session_hash == sha256(cookie)))
@@ -140,7 +148,7 @@ def authenticate(request: Request, db: Session) -> Principal:
                     sent = request.headers.get(CSRF_HEADER, "")
                     if not hmac.compare_digest(sent, sess.csrf_token):
                         raise Forbidden(f"missing or wrong {CSRF_HEADER} header for a cookie session")
-                return Principal(user, "session", sess.csrf_token)
+                return Principal(_detach(db, user), "session", sess.csrf_token)
     raise NotAuthenticated("log in or send 'Authorization: Bearer <token>'")
 
 

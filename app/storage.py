@@ -26,7 +26,8 @@ def timeline_to_parquet(columns: dict[str, np.ndarray]) -> bytes:
     from core.timeline_io import timeline_table
 
     sink = pa.BufferOutputStream()
-    pq.write_table(timeline_table(columns), sink, compression="zstd")
+    # no dictionary encoding (floats rarely repeat: it cost 10x the write time) and a fast codec
+    pq.write_table(timeline_table(columns), sink, compression="lz4", use_dictionary=False)
     return sink.getvalue().to_pybytes()
 
 

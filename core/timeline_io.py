@@ -50,7 +50,7 @@ def write_timeline(path: str | os.PathLike[str], columns: dict[str, np.ndarray])
     tmp = path.with_name(path.name + ".part")
     table = timeline_table(columns)
     if path.suffix.lower() == ".parquet":
-        pq.write_table(table, tmp)
+        pq.write_table(table, tmp, compression="zstd", use_dictionary=False)  # floats rarely repeat
     else:
         _write_csv_parallel(table, tmp)
     os.replace(tmp, path)

@@ -3,7 +3,6 @@ from __future__ import annotations
 import asyncio
 import io
 import time
-from datetime import datetime
 from typing import Annotated, Literal
 
 import pyarrow.csv as pa_csv
@@ -12,7 +11,7 @@ from sqlalchemy import case, func, select
 
 from app.analyses import service
 from app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
-from app.common import LimitQ, OffsetQ, Page
+from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
 from app.errors import Conflict
 from app.models import Analysis, AnalysisResult, Review, SystemRevision
 from app.security import DbDep, Reader, Reviewer, Runner
@@ -58,10 +57,10 @@ def list_analyses(
     verdict: Literal["stable", "unstable"] | None = None,
     review_state: Literal["none", "pending", "approved", "rejected", "changes_requested"] | None = None,
     flagged: bool | None = None,
-    system_id: int | None = None,
-    trajectory_id: int | None = None,
-    created_after: datetime | None = None,
-    created_before: datetime | None = None,
+    system_id: Id | None = None,
+    trajectory_id: Id | None = None,
+    created_after: UtcDateTime | None = None,
+    created_before: UtcDateTime | None = None,
     order: Literal["newest", "flagged_first"] = "newest",
 ) -> Page[AnalysisOut]:
     """Filterable list; ``flagged=true&review_state=pending`` is the operators' queue."""
@@ -96,12 +95,12 @@ def list_analyses(
 
 
 @router.get("/{analysis_id}", response_model=AnalysisOut)
-def get_analysis(analysis_id: int, db: DbDep, _: Reader) -> AnalysisOut:
+def get_analysis(analysis_id: Id, db: DbDep, _: Reader) -> AnalysisOut:
     return AnalysisOut.model_validate(service.get(db, analysis_id))
 
 
 @router.get("/{analysis_id}/timeline", responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
-def get_timeline(analysis_id: int, db: DbDep, _: Reader, format: Literal["csv", "json"] = "csv") -> Response:
+def get_timeline(analysis_id: Id, db: DbDep, _: Reader, format: Literal["csv", "json"] = "csv") -> Response:
     """The engine's timeline columns (README "Timeline columns"), CSV or JSON (column -> list)."""
     row = service.get(db, analysis_id)
     res = db.get(AnalysisResult, analysis_id)
@@ -123,14 +122,14 @@ def get_timeline(analysis_id: int, db: DbDep, _: Reader, format: Literal["csv", 
 
 
 @router.post("/{analysis_id}/reviews", response_model=ReviewOut, status_code=201)
-def create_review(analysis_id: int, body: ReviewIn, db: DbDep, who: Reviewer) -> ReviewOut:
+def create_review(analysis_id: Id, body: ReviewIn, db: DbDep, who: Reviewer) -> ReviewOut:
     rev = service.review(db, service.get(db, analysis_id), who.user.id, body.decision, body.comment)
     db.commit()
     return ReviewOut.model_validate(rev)
 
 
 @router.get("/{analysis_id}/reviews", response_model=list[ReviewOut])
-def list_reviews(analysis_id: int, db: DbDep, _: Reader) -> list[ReviewOut]:
+def list_reviews(analysis_id: Id, db: DbDep, _: Reader) -> list[ReviewOut]:
     service.get(db, analysis_id)
     rows = db.scalars(select(Review).where(Review.analysis_id == analysis_id).order_by(Review.id))
     return [ReviewOut.model_validate(r) for r in rows]

@@ -1,11 +1,12 @@
 from __future__ import annotations
 
+import math
 from datetime import datetime
 from typing import Any, Literal
 
 from pydantic import BaseModel, Field, field_validator
 
-from app.common import Out
+from app.common import Id, Out
 
 
 class AnalysisOptionsIn(BaseModel):
@@ -16,15 +17,15 @@ class AnalysisOptionsIn(BaseModel):
     @field_validator("nominal")
     @classmethod
     def _positive(cls, v: Any) -> Any:
-        if isinstance(v, float) and not v > 0:
-            raise ValueError("a nominal value must be positive")
+        if isinstance(v, float) and not 0 < v < math.inf:
+            raise ValueError("a nominal value must be positive and finite")
         return v
 
 
 class AnalysisIn(BaseModel):
-    trajectory_id: int
-    system_id: int | None = Field(None, description="default: the trajectory's first system")
-    parameter_set_id: int | None = Field(None, description="default: the system's newest parameter set")
+    trajectory_id: Id
+    system_id: Id | None = Field(None, description="default: the trajectory's first system")
+    parameter_set_id: Id | None = Field(None, description="default: the system's newest parameter set")
     options: AnalysisOptionsIn = Field(default_factory=AnalysisOptionsIn)
 
 

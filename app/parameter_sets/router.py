@@ -4,7 +4,7 @@ from fastapi import APIRouter, Request
 from sqlalchemy import func, select
 
 from app.analyses import service as analyses
-from app.common import LimitQ, OffsetQ, Page
+from app.common import Id, LimitQ, OffsetQ, Page
 from app.models import ParameterSet
 from app.parameter_sets import service
 from app.parameter_sets.schemas import ParameterRevisionIn, ParameterSetIn, ParameterSetOut
@@ -16,7 +16,7 @@ router = APIRouter(prefix="/parameter-sets", tags=["parameter sets"])
 
 @router.get("", response_model=Page[ParameterSetOut])
 def list_parameter_sets(
-    db: DbDep, _: Reader, system_id: int | None = None, limit: LimitQ = 50, offset: OffsetQ = 0
+    db: DbDep, _: Reader, system_id: Id | None = None, limit: LimitQ = 50, offset: OffsetQ = 0
 ) -> Page[ParameterSetOut]:
     q = select(ParameterSet)
     if system_id is not None:
@@ -35,13 +35,13 @@ def create_parameter_set(body: ParameterSetIn, db: DbDep, who: Admin) -> Paramet
 
 
 @router.get("/{parameter_set_id}", response_model=ParameterSetOut)
-def get_parameter_set(parameter_set_id: int, db: DbDep, _: Reader) -> ParameterSetOut:
+def get_parameter_set(parameter_set_id: Id, db: DbDep, _: Reader) -> ParameterSetOut:
     return service.out(db, service.get(db, parameter_set_id))
 
 
 @router.post("/{parameter_set_id}/revisions", response_model=ParameterSetOut, status_code=201)
 def revise_parameter_set(
-    parameter_set_id: int, body: ParameterRevisionIn, request: Request, db: DbDep, who: Admin
+    parameter_set_id: Id, body: ParameterRevisionIn, request: Request, db: DbDep, who: Admin
 ) -> ParameterSetOut:
     row = service.get(db, parameter_set_id)
     service.add_revision(db, row, body.document, body.comment, who.user.id)

@@ -5,11 +5,12 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
+from app.common import Id, Out
 from app.systems.schemas import RevisionOut
 
 
 class ParameterSetIn(BaseModel):
-    system_id: int | None = Field(
+    system_id: Id | None = Field(
         None, description="the system these parameters are for (default: the first system)"
     )
     name: str | None = Field(None, max_length=200)
@@ -20,7 +21,7 @@ class ParameterSetIn(BaseModel):
 class ParameterRevisionIn(BaseModel):
     document: dict[str, Any]
     comment: str | None = Field(None, max_length=2000)
-    reanalyze_trajectory_ids: list[int] = Field(
+    reanalyze_trajectory_ids: list[Id] = Field(
         default_factory=list,
         max_length=1000,
         description="analyse these trajectories again with the new revision",
@@ -35,7 +36,7 @@ class ParameterRevisionOut(RevisionOut):
     document: dict[str, Any]
 
 
-class ParameterSetOut(BaseModel):
+class ParameterSetOut(Out):
     id: int
     name: str
     system_id: int

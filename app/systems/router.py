@@ -3,7 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from sqlalchemy import func, select
 
-from app.common import LimitQ, OffsetQ, Page
+from app.common import Id, LimitQ, OffsetQ, Page, Revision
 from app.errors import NotFound
 from app.models import System, SystemRevision
 from app.security import Admin, DbDep, Reader
@@ -28,12 +28,12 @@ def create_system(body: SystemIn, db: DbDep, who: Admin) -> SystemOut:
 
 
 @router.get("/{system_id}", response_model=SystemOut)
-def get_system(system_id: int, db: DbDep, _: Reader) -> SystemOut:
+def get_system(system_id: Id, db: DbDep, _: Reader) -> SystemOut:
     return service.out(db, service.get(db, system_id))
 
 
 @router.post("/{system_id}/revisions", response_model=SystemOut, status_code=201)
-def revise_system(system_id: int, body: SystemIn, db: DbDep, who: Admin) -> SystemOut:
+def revise_system(system_id: Id, body: SystemIn, db: DbDep, who: Admin) -> SystemOut:
     row = service.get(db, system_id)
     service.add_revision(db, row, body, who.user.id)
     db.commit()
@@ -41,7 +41,7 @@ def revise_system(system_id: int, body: SystemIn, db: DbDep, who: Admin) -> Syst
 
 
 @router.get("/{system_id}/revisions/{revision}", response_model=SystemRevisionOut)
-def get_system_revision(system_id: int, revision: int, db: DbDep, _: Reader) -> SystemRevisionOut:
+def get_system_revision(system_id: Id, revision: Revision, db: DbDep, _: Reader) -> SystemRevisionOut:
     rev = db.scalar(
         select(SystemRevision).where(
             SystemRevision.system_id == system_id, SystemRevision.revision == revision

@@ -10,9 +10,11 @@ from app.common import Out
 
 class SystemIn(BaseModel):
     document: dict[str, Any] = Field(description="a system file (README 'System file')")
-    warn_alpha_hat: float | None = Field(None, description="flag analyses whose min alpha_hat is below this")
+    warn_alpha_hat: float | None = Field(
+        None, allow_inf_nan=False, description="flag analyses whose min alpha_hat is below this"
+    )
     warn_margin_mm: float | None = Field(
-        None, description="flag analyses whose min margin (mm) is below this"
+        None, allow_inf_nan=False, description="flag analyses whose min margin (mm) is below this"
     )
     comment: str | None = Field(None, max_length=2000)
 
@@ -33,7 +35,7 @@ class SystemRevisionOut(RevisionOut):
     warn_margin_mm: float | None
 
 
-class SystemOut(BaseModel):
+class SystemOut(Out):
     id: int
     name: str
     created_at: datetime

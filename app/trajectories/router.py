@@ -1,14 +1,13 @@
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Annotated
 
+import anyio
 from fastapi import APIRouter, Header, Request, Response
 from sqlalchemy import func, select
-from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
-from app.common import LimitQ, OffsetQ, Page
+from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
 from app.errors import Unprocessable
 from app.models import Trajectory
 from app.security import DbDep, Reader, Runner
@@ -17,6 +16,10 @@ from app.trajectories import service
 from app.trajectories.schemas import TrajectoryOut
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"])
+
+# Parsing and storing uploads is CPU and I/O heavy: at most this many at once, in threads of
+# their own, so reads never wait behind a burst of uploads in the shared thread pool.
+_UPLOADS = anyio.CapacityLimiter(4)
 
 UPLOAD_BODY = {
     "requestBody": {
@@ -51,7 +54,7 @@ async def upload_trajectory(
     response: Response,
     who: Runner,
     db: DbDep,
-    system_id: int | None = None,
+    system_id: Id | None = None,
     name: str | None = None,
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
 ) -> TrajectoryOut:
@@ -92,11 +95,12 @@ async def upload_trajectory(
             user_id=who.user.id,
             idempotency_key=idempotency_key,
             max_samples=settings.max_samples,
+            release_connection=True,
         )
         db.commit()
         return row, created
 
-    row, created = await run_in_threadpool(store)
+    row, created = await anyio.to_thread.run_sync(store, limiter=_UPLOADS)
     if not created:
         response.status_code = 200
     return TrajectoryOut.model_validate(row)
@@ -110,8 +114,8 @@ def list_trajectories(
     offset: OffsetQ = 0,
     name: str | None = None,
     sha256: str | None = None,
-    created_after: datetime | None = None,
-    created_before: datetime | None = None,
+    created_after: UtcDateTime | None = None,
+    created_before: UtcDateTime | None = None,
 ) -> Page[TrajectoryOut]:
     q = select(Trajectory)
     if name:
@@ -130,7 +134,7 @@ def list_trajectories(
 
 
 @router.get("/{trajectory_id}", response_model=TrajectoryOut)
-def get_trajectory(trajectory_id: int, db: DbDep, _: Reader) -> TrajectoryOut:
+def get_trajectory(trajectory_id: Id, db: DbDep, _: Reader) -> TrajectoryOut:
     return TrajectoryOut.model_validate(service.get(db, trajectory_id))
 
 
@@ -139,7 +143,7 @@ def get_trajectory(trajectory_id: int, db: DbDep, _: Reader) -> TrajectoryOut:
     response_class=Response,
     responses={200: {"content": {"application/octet-stream": {}}}},
 )
-def download_original(trajectory_id: int, db: DbDep, _: Reader) -> Response:
+def download_original(trajectory_id: Id, db: DbDep, _: Reader) -> Response:
     """The uploaded bytes, unchanged (check them against ``sha256``)."""
     row = service.get(db, trajectory_id)
     return Response(

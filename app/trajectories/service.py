@@ -44,15 +44,19 @@ def upload(
     user_id: int,
     idempotency_key: str | None,
     max_samples: int,
+    release_connection: bool = False,
 ) -> tuple[Trajectory, bool]:
     """Store one upload; returns (row, created).  A retried upload with the same key returns
-    the first row."""
+    the first row.  ``release_connection``: the session holds nothing uncommitted, so it may
+    give its connection back while the file is parsed (CPU work, seconds for big files)."""
     sha = hashlib.sha256(data).hexdigest()
     if idempotency_key:
         existing = find_idempotent(db, user_id, idempotency_key, sha)
         if existing is not None:
             return existing, False
     system = load_system(latest_revision(db, system_id).document)
+    if release_connection:
+        db.rollback()
     traj = read_trajectory(
         data,
         n_joints=system.n_joints,

@@ -11,7 +11,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 
 from app import audit
-from app.common import Out
+from app.common import Id, Out
 from app.errors import Conflict, Forbidden, NotAuthenticated, NotFound
 from app.models import ApiToken, BrowserSession, User, utcnow
 from app.security import (
@@ -59,7 +59,7 @@ class UserOut(Out):
 
 class TokenIn(BaseModel):
     name: str = Field(min_length=1, max_length=100)
-    user_id: int | None = Field(None, description="admin only: a token for another user")
+    user_id: Id | None = Field(None, description="admin only: a token for another user")
 
 
 class TokenOut(Out):
@@ -165,7 +165,7 @@ def new_token(body: TokenIn, db: DbDep, who: Reader) -> NewTokenOut:
 
 
 @router.delete("/tokens/{token_id}", status_code=204)
-def revoke_token(token_id: int, db: DbDep, who: Reader) -> Response:
+def revoke_token(token_id: Id, db: DbDep, who: Reader) -> Response:
     tok = db.get(ApiToken, token_id)
     if tok is None or (tok.user_id != who.user.id and not who.can("admin")):
         raise NotFound(f"no token {token_id}")

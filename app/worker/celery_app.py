@@ -20,12 +20,13 @@ from app.config import Settings
 from app.db import Database
 
 settings = Settings()
+QUEUE = "tipover-analyses"
 celery = Celery("tipover", broker=settings.broker_url)
 celery.conf.update(
     task_acks_late=True,
     task_reject_on_worker_lost=True,
     worker_prefetch_multiplier=1,
-    task_default_queue="tipover-analyses",
+    task_default_queue=QUEUE,
     broker_transport_options={"visibility_timeout": max(4 * settings.lease_s, 60)},
     broker_connection_retry_on_startup=True,
     task_ignore_result=True,
@@ -58,3 +59,12 @@ def run_analysis_task(analysis_id: int) -> str:
 
 def enqueue(analysis_id: int) -> None:
     run_analysis_task.apply_async(args=(analysis_id,), retry=False)
+
+
+def waiting() -> int:
+    """Messages waiting in the broker's queue (not those a worker holds)."""
+    with celery.connection_for_write() as conn:
+        try:
+            return conn.default_channel.queue_declare(queue=QUEUE, passive=True).message_count
+        except conn.channel_errors:  # no such queue (Redis: an empty list does not exist)
+            return 0

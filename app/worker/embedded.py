@@ -1,8 +1,9 @@
 """Embedded workers: processes started by ``tipover serve`` that poll the analyses table.
 
-CPU-bound analyses run here, never in the API process.  A worker exits when its parent dies
-(so a killed server leaves no orphans computing); a worker killed mid-job leaves its row
-``running`` with a lease that expires, and any worker then claims it again.
+CPU-bound analyses run here, never in the API process.  A worker exits the moment its parent
+dies, even mid-job (so a killed server leaves no orphans computing and holding leases); a
+worker killed mid-job leaves its row ``running`` with a lease that expires, and any worker
+then claims it again.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import multiprocessing as mp
 import os
 import signal
 import socket
+import threading
 import time
 from multiprocessing.synchronize import Event
 
@@ -60,9 +62,27 @@ def worker_loop(
     return done
 
 
+def _exit_with_parent() -> None:
+    """Exit the moment the parent dies, even mid-job (the loop only looks between jobs, and a
+    job may run for minutes while its lease thread keeps it claimed).  multiprocessing's pipe
+    from the parent reads end-of-file when the parent is gone, however it died.  Dying mid-job
+    is safe: the transaction rolls back, the lease expires and another worker redoes it."""
+    parent = mp.parent_process()
+    if parent is None:
+        return
+
+    def watch() -> None:
+        parent.join()
+        log.warning("worker %s: parent %s is gone, exiting", os.getpid(), parent.pid)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def _child(settings: Settings, name: str, stop: Event, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us through `stop`
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    _exit_with_parent()
     from core.analysis import warm_up
     from core.system import load_system
 

@@ -18,6 +18,7 @@ from datetime import timedelta
 from typing import Any
 
 from sqlalchemy import or_, select, update
+from sqlalchemy.orm import defer, undefer
 
 from app.db import Database
 from app.models import Analysis, AnalysisResult, ParameterSetRevision, SystemRevision, Trajectory, utcnow
@@ -139,7 +140,12 @@ def run_analysis(
                 if _finish(db, analysis_id, worker_id, {"status": "failed", "error": err}, None)
                 else "lost"
             )
-        traj = s.get(Trajectory, a.trajectory_id)
+        # the arrays, not the uploaded file (as large again, and never needed here)
+        traj = s.scalar(
+            select(Trajectory)
+            .where(Trajectory.id == a.trajectory_id)
+            .options(defer(Trajectory.original), undefer(Trajectory.arrays))
+        )
         sysrev = s.get(SystemRevision, a.system_revision_id)
         prev = s.get(ParameterSetRevision, a.parameter_set_revision_id)
         inputs = (traj, sysrev, prev, dict(a.options or {}))
@@ -160,20 +166,33 @@ def run_analysis(
     return "done" if _finish(db, analysis_id, worker_id, values, result) else "lost"
 
 
-def expired_or_stuck(db: Database, older_than_s: float) -> list[int]:
-    """Ids a queue should deliver again: leases expired, or queued longer than ``older_than_s``."""
-    now = utcnow()
+def expired(db: Database) -> list[int]:
+    """Ids whose worker stopped mid-job: ``running`` with an expired lease."""
+    with db.session() as s:
+        return list(
+            s.scalars(
+                select(Analysis.id)
+                .where(Analysis.status == "running", Analysis.lease_until < utcnow())
+                .order_by(Analysis.id)
+            )
+        )
+
+
+def stuck(db: Database, older_than_s: float) -> list[int]:
+    """Ids ``queued`` longer than ``older_than_s`` (their message may be lost, or just waiting)."""
     with db.session() as s:
         return list(
             s.scalars(
                 select(Analysis.id)
                 .where(
-                    or_(
-                        (Analysis.status == "running") & (Analysis.lease_until < now),
-                        (Analysis.status == "queued")
-                        & (Analysis.created_at < now - timedelta(seconds=older_than_s)),
-                    )
+                    Analysis.status == "queued",
+                    Analysis.created_at < utcnow() - timedelta(seconds=older_than_s),
                 )
                 .order_by(Analysis.id)
             )
         )
+
+
+def expired_or_stuck(db: Database, older_than_s: float) -> list[int]:
+    """Ids a queue should deliver again: leases expired, or queued longer than ``older_than_s``."""
+    return sorted({*expired(db), *stuck(db, older_than_s)})

@@ -6,7 +6,6 @@ Create Date: 2026-12-14 21:12:49.162711
 """
 
 import sqlalchemy as sa
-
 from alembic import op
 
 revision = "0001"

@@ -1,0 +1,192 @@
+"""Service benchmark: concurrent uploads and analyses against a real `tipover serve`.
+
+Run:  .venv/bin/python bench/bench_service.py [--clients 100] [--samples 10000] [--db sqlite|postgres]
+
+Starts `tipover serve` (embedded workers, fresh data directory) as a subprocess on a free
+loopback port, makes an editor token with `tipover token create`, then from this process runs
+``--clients`` concurrent clients that each upload a trajectory of ``--samples`` samples and
+submit its analysis, while a reader polls `GET /analyses/{id}`.  Reports throughput
+(analyses finished per second from first upload to last result), upload and end-to-end
+latency, and API read latency p50/p99.  Every request is bounded; the server is stopped at
+the end.  Prints a Markdown block for bench/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+TIPOVER = str(Path(sys.executable).with_name("tipover"))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def trajectory_csv(samples: int, seed: int) -> bytes:
+    rng = np.random.default_rng(seed)
+    t = np.arange(samples) * 1e-3
+    w = rng.uniform(0.5, 2.0, 6)
+    q = np.sin(np.outer(t, w)) * rng.uniform(0.2, 1.5, 6)
+    qd = np.cos(np.outer(t, w)) * w * rng.uniform(0.2, 1.5, 6)
+    qdd = -np.sin(np.outer(t, w)) * w**2
+    cols = np.column_stack([t, q, qd, qdd])
+    header = ",".join(["t"] + [f"{p}{j + 1}" for p in ("q", "qd", "qdd") for j in range(6)])
+    return (header + "\n" + "\n".join(",".join(f"{v:.9g}" for v in row) for row in cols) + "\n").encode()
+
+
+def pct(xs: list[float], p: float) -> float:
+    return float(np.percentile(np.array(xs) * 1000, p))
+
+
+async def run(base: str, token: str, clients: int, samples: int) -> dict[str, object]:
+    headers = {"Authorization": f"Bearer {token}"}
+    bodies = [trajectory_csv(samples, k) for k in range(clients)]
+    limits = httpx.Limits(max_connections=clients + 10, max_keepalive_connections=clients + 10)
+    async with httpx.AsyncClient(base_url=base, headers=headers, timeout=120, limits=limits) as c:
+        upload_lat: list[float] = []
+        read_lat: list[float] = []
+        ids: list[int] = []
+        done_at: dict[int, float] = {}
+        submitted_at: dict[int, float] = {}
+
+        async def one(k: int) -> None:
+            t0 = time.perf_counter()
+            r = await c.post("/api/v1/trajectories", files={"file": (f"b{k}.csv", bodies[k], "text/csv")})
+            r.raise_for_status()
+            upload_lat.append(time.perf_counter() - t0)
+            r = await c.post("/api/v1/analyses", json={"trajectory_id": r.json()["id"]})
+            r.raise_for_status()
+            aid = r.json()["id"]
+            submitted_at[aid] = t0
+            ids.append(aid)
+
+        async def reader(stop: asyncio.Event) -> None:
+            while not stop.is_set():
+                for aid in list(ids):
+                    if aid in done_at:
+                        continue
+                    t0 = time.perf_counter()
+                    r = await c.get(f"/api/v1/analyses/{aid}")
+                    read_lat.append(time.perf_counter() - t0)
+                    if r.json()["status"] in ("done", "failed"):
+                        done_at[aid] = time.perf_counter()
+                await asyncio.sleep(0.02)
+
+        stop = asyncio.Event()
+        rd = asyncio.create_task(reader(stop))
+        start = time.perf_counter()
+        await asyncio.gather(*(one(k) for k in range(clients)))
+        deadline = time.perf_counter() + 300
+        while len(done_at) < clients and time.perf_counter() < deadline:
+            await asyncio.sleep(0.05)
+        stop.set()
+        await rd
+        wall = max(done_at.values()) - start
+        statuses = [(await c.get(f"/api/v1/analyses/{aid}")).json()["status"] for aid in ids]
+        total = (await c.get("/api/v1/trajectories?limit=1")).json()["total"]
+    e2e = [done_at[a] - submitted_at[a] for a in ids if a in done_at]
+    return {
+        "wall": wall,
+        "done": statuses.count("done"),
+        "failed": statuses.count("failed"),
+        "stored": total,
+        "upload_p50": pct(upload_lat, 50),
+        "upload_p99": pct(upload_lat, 99),
+        "e2e_p50": pct(e2e, 50),
+        "e2e_p99": pct(e2e, 99),
+        "read_p50": pct(read_lat, 50),
+        "read_p99": pct(read_lat, 99),
+        "reads": len(read_lat),
+        "mean_upload_mib": statistics.mean(len(b) for b in bodies) / 2**20,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--clients", type=int, default=100)
+    ap.add_argument("--samples", type=int, default=10_000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--db", choices=["sqlite", "postgres"], default="sqlite")
+    a = ap.parse_args()
+    port = free_port()
+    with tempfile.TemporaryDirectory() as data:
+        env = os.environ | {"TIPOVER_DATA_DIR": data, "TIPOVER_WORKERS": str(a.workers)}
+        if a.db == "postgres":
+            name = f"tipover_bench_{port}"
+            subprocess.run(
+                ["psql", "-h", "127.0.0.1", "-U", "postgres", "-qc", f"CREATE DATABASE {name}"], check=True
+            )
+            env["TIPOVER_DATABASE_URL"] = f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
+        log_path = Path(data) / "server.log"
+        log = open(log_path, "wb")  # closed with the server below
+        server = subprocess.Popen(
+            [TIPOVER, "serve", "--port", str(port), "--log-level", "warning"], env=env, stdout=log, stderr=log
+        )
+        try:
+            base = f"http://127.0.0.1:{port}"
+            for _ in range(600):
+                try:
+                    if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
+                        break
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+            token = subprocess.run(
+                [TIPOVER, "token", "create", "--role", "editor", "--name", "bench"],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout.strip()
+            time.sleep(3)  # let the demo analyses of the first start finish
+            try:
+                res = asyncio.run(run(base, token, a.clients, a.samples))
+            except Exception:
+                sys.stderr.write(log_path.read_text()[-5000:])
+                raise
+        finally:
+            server.terminate()
+            try:
+                server.wait(60)
+            except subprocess.TimeoutExpired:
+                print("warning: the server did not stop within 60 s of SIGTERM; killed", file=sys.stderr)
+                server.kill()
+            log.close()
+            if a.db == "postgres":
+                subprocess.run(["psql", "-h", "127.0.0.1", "-U", "postgres", "-qc", f"DROP DATABASE {name}"])
+    rate = a.clients / res["wall"]  # type: ignore[operator]
+    print(
+        f"### Service ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, {a.db}, "
+        f"{a.workers} embedded workers)\n"
+    )
+    print("| what | figure |\n|---|---|")
+    print(
+        f"| {a.clients} concurrent clients, each upload ({res['mean_upload_mib']:.2f} MiB CSV, "
+        f"{a.samples:,} samples) + analysis | {res['done']} done, {res['failed']} failed, "
+        f"{res['stored'] - 4} stored (plus the 4 demo trajectories) |"
+    )
+    print(f"| throughput, first upload to last result | **{rate:.1f} analyses/s** ({res['wall']:.2f} s) |")
+    print(f"| upload latency p50 / p99 | {res['upload_p50']:.0f} / {res['upload_p99']:.0f} ms |")
+    print(f"| submit to done p50 / p99 | {res['e2e_p50']:.0f} / {res['e2e_p99']:.0f} ms |")
+    print(
+        f"| `GET /analyses/{{id}}` under that load, p50 / p99 ({res['reads']} reads) | "
+        f"{res['read_p50']:.1f} / **{res['read_p99']:.1f} ms** |"
+    )
+
+
+if __name__ == "__main__":
+    main()
