@@ -133,9 +133,9 @@ class Trajectory(Base):
     id: Mapped[int] = mapped_column(ID, primary_key=True)
     name: Mapped[str] = mapped_column(String(300))
     content_type: Mapped[str] = mapped_column(String(100))
-    original: Mapped[bytes] = mapped_column(LargeBinary)
+    original: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)  # loaded only where read
     sha256: Mapped[str] = mapped_column(String(64), index=True)
-    arrays: Mapped[bytes] = mapped_column(LargeBinary)
+    arrays: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
     n_samples: Mapped[int] = mapped_column(Integer)
     n_joints: Mapped[int] = mapped_column(Integer)
     duration_s: Mapped[float] = mapped_column(Float)

@@ -5,6 +5,7 @@ import io
 import time
 from typing import Annotated, Literal
 
+import anyio
 import pyarrow.csv as pa_csv
 from fastapi import APIRouter, Query, Request, Response
 from sqlalchemy import case, func, select
@@ -32,19 +33,34 @@ async def create_analysis(
     who: Runner,
     wait: Annotated[float, Query(ge=0, le=300, description="seconds to wait for the result")] = 0,
 ) -> AnalysisOut:
-    row = service.submit(
-        db, who.user.id, body.trajectory_id, body.system_id, body.parameter_set_id, body.options.model_dump()
-    )
-    db.commit()
-    service.dispatch(request.app.state, [row.id])
-    deadline = time.monotonic() + wait
-    while row.status not in FINISHED and time.monotonic() < deadline:
-        await asyncio.sleep(min(0.05, max(deadline - time.monotonic(), 0)))
+    def submit() -> AnalysisOut:
+        row = service.submit(
+            db,
+            who.user.id,
+            body.trajectory_id,
+            body.system_id,
+            body.parameter_set_id,
+            body.options.model_dump(),
+        )
+        db.commit()
+        service.dispatch(request.app.state, [row.id])
+        return AnalysisOut.model_validate(row)
+
+    def poll(analysis_id: int) -> AnalysisOut:
         db.expire_all()
-        row = service.get(db, row.id)
-    if row.status in FINISHED:
+        out = AnalysisOut.model_validate(service.get(db, analysis_id))
+        db.rollback()  # no connection held between polls
+        return out
+
+    # database work in threads: the event loop keeps serving other requests meanwhile
+    out = await anyio.to_thread.run_sync(submit)
+    deadline = time.monotonic() + wait
+    while out.status not in FINISHED and time.monotonic() < deadline:
+        await asyncio.sleep(min(0.05, max(deadline - time.monotonic(), 0)))
+        out = await anyio.to_thread.run_sync(poll, out.id)
+    if out.status in FINISHED:
         response.status_code = 200
-    return AnalysisOut.model_validate(row)
+    return out
 
 
 @router.get("", response_model=Page[AnalysisOut])

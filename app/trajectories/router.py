@@ -5,7 +5,6 @@ from typing import Annotated
 import anyio
 from fastapi import APIRouter, Header, Request, Response
 from sqlalchemy import func, select
-from starlette.datastructures import UploadFile
 
 from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
 from app.errors import Unprocessable
@@ -13,6 +12,7 @@ from app.models import Trajectory
 from app.security import DbDep, Reader, Runner
 from app.systems.service import default_system_id
 from app.trajectories import service
+from app.trajectories.multipart import parse_multipart
 from app.trajectories.schemas import TrajectoryOut
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"])
@@ -62,17 +62,10 @@ async def upload_trajectory(
     (``application/json`` for ROS 2 JointTrajectory, ``text/csv``)."""
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype == "multipart/form-data":
-        form = await request.form(max_files=1, max_fields=10)
-        file = form.get("file")
-        if not isinstance(file, UploadFile):
-            raise Unprocessable(
-                "multipart upload needs the field 'file'", errors=[{"field": "file", "message": "missing"}]
-            )
-        data = await file.read()
-        fname = name or str(form.get("name") or file.filename or "upload")
-        ftype = file.content_type or ""
+        raw, multipart = await request.body(), True
+        fname, ftype = name or "upload", ""
     elif ctype in ("application/json", "text/csv"):
-        data = await request.body()
+        raw, multipart = await request.body(), False
         fname = name or ("upload.json" if ctype == "application/json" else "upload.csv")
         ftype = ctype
     else:
@@ -85,12 +78,24 @@ async def upload_trajectory(
     settings = request.app.state.settings
 
     def store() -> tuple[Trajectory, bool]:
+        data, upload_name, upload_type = raw, fname, ftype
+        if multipart:
+            parts = parse_multipart(raw, request.headers["content-type"])
+            file = parts.get("file")
+            if file is None or file.filename is None:
+                raise Unprocessable(
+                    "multipart upload needs the file in the field 'file'",
+                    errors=[{"field": "file", "message": "missing"}],
+                )
+            data, upload_type = file.data, file.content_type
+            upload_name = name or (parts["name"].data.decode("utf-8", "replace") if "name" in parts else "")
+            upload_name = upload_name or file.filename or "upload"
         sid = system_id if system_id is not None else default_system_id(db)
         row, created = service.upload(
             db,
             data=data,
-            name=fname,
-            content_type=ftype,
+            name=upload_name,
+            content_type=upload_type,
             system_id=sid,
             user_id=who.user.id,
             idempotency_key=idempotency_key,

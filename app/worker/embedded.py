@@ -83,9 +83,14 @@ def _child(settings: Settings, name: str, stop: Event, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us through `stop`
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     _exit_with_parent()
+    import numba
+
     from core.analysis import warm_up
     from core.system import load_system
 
+    # parallelism comes from the worker processes (one per core by default); kernel threads
+    # on top of them would only oversubscribe the cores
+    numba.set_num_threads(1)
     warm_up(load_system())
     worker_loop(settings, name, stop, parent_pid)
 
