@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, FastAPI, Request
+from fastapi.responses import RedirectResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.analyses.router import router as analyses_router
@@ -88,5 +89,11 @@ def create_app(settings: Settings | None = None, *, check_schema: bool = True) -
         api.include_router(r)
     app.include_router(api)
     app.include_router(login_link_router)
+
+    @app.get("/", include_in_schema=False)
+    def root() -> RedirectResponse:
+        """Until the dashboard lands, the front door is the interactive API documentation."""
+        return RedirectResponse(f"{API}/docs", status_code=307)
+
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
     return app

@@ -34,6 +34,7 @@ PUBLIC = {
     ("GET", "/docs/oauth2-redirect"),
     ("POST", f"{API}/auth/login"),
     ("GET", "/login/{token}"),
+    ("GET", "/"),  # redirects to the (public) API docs
 }
 ANY_USER = "authenticated"  # any logged-in user, whatever the role (acts on their own things)
 NEEDS: dict[tuple[str, str], str] = {

@@ -216,3 +216,9 @@ def test_migrations_down_and_up(settings):
     upgrade(settings)
     assert {"analyses", "trajectories", "reviews", "audit_log"} <= set(inspect(db.engine).get_table_names())
     db.engine.dispose()
+
+
+def test_front_door_leads_to_the_api_docs(service):
+    r = service.client.get("/", follow_redirects=False)
+    assert r.status_code == 307 and r.headers["location"] == f"{API}/docs"
+    assert service.client.get(f"{API}/docs").status_code == 200
