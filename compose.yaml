@@ -5,7 +5,6 @@ x-env: &env
   TIPOVER_DATABASE_URL: postgresql+psycopg://tipover:tipover@postgres:5432/tipover
   TIPOVER_WORKER: celery
   TIPOVER_BROKER_URL: redis://redis:6379/0
-  TIPOVER_PUBLIC_URL: http://localhost:8000
 
 services:
   postgres:

@@ -32,7 +32,6 @@ class Settings(BaseSettings):
     max_attempts: int = Field(3, ge=1)
     secure_cookies: bool = False
     session_hours: float = 12.0
-    public_url: str = "http://127.0.0.1:8000"
 
     @cached_property
     def sqlalchemy_url(self) -> str:

@@ -49,10 +49,6 @@ class Conflict(AppError):
     status, title = 409, "Conflict"
 
 
-class TooLarge(AppError):
-    status, title = 413, "Content too large"
-
-
 class Unprocessable(AppError):
     status, title = 422, "Unprocessable content"
 

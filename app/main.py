@@ -57,11 +57,10 @@ class _TooLarge(Exception):
     pass
 
 
-def create_app(settings: Settings | None = None, *, check_schema: bool = True) -> FastAPI:
+def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     db = Database(settings)
-    if check_schema:
-        check_migrated(db.engine, settings.sqlalchemy_url)
+    check_migrated(db.engine, settings.sqlalchemy_url)
     app = FastAPI(
         title="Tipover Review API",
         version="1",

@@ -191,8 +191,3 @@ def stuck(db: Database, older_than_s: float) -> list[int]:
                 .order_by(Analysis.id)
             )
         )
-
-
-def expired_or_stuck(db: Database, older_than_s: float) -> list[int]:
-    """Ids a queue should deliver again: leases expired, or queued longer than ``older_than_s``."""
-    return sorted({*expired(db), *stuck(db, older_than_s)})
