@@ -84,6 +84,10 @@ class NotMigratedError(RuntimeError):
     """The database schema is not at the code's migration head."""
 
 
+class StorageError(RuntimeError):
+    """A stored blob is missing or damaged (app/blobs.py): the data directory lost a file."""
+
+
 def problem(
     status: int,
     title: str,

@@ -4,6 +4,8 @@ Systems and parameter sets are immutable **revisions** under a stable id; an ana
 at the exact revisions it used.  Trajectories keep the uploaded bytes and their SHA-256.
 Analyses are durable jobs (status, lease, attempts); their timeline lives in
 ``analysis_results`` (one row per analysis, written in the same transaction as ``done``).
+Large byte strings (uploads, parsed arrays, timelines) are **blobs** named by their SHA-256
+(:mod:`app.blobs`: files beside an SQLite database, or ``blobs.data`` in PostgreSQL).
 """
 
 from __future__ import annotations
@@ -127,15 +129,25 @@ class ParameterSetRevision(Base):
     created_at: Mapped[datetime] = mapped_column(TS, default=utcnow)
 
 
+class Blob(Base):
+    """One stored byte string, by content; ``data`` is NULL where the bytes are in a file."""
+
+    __tablename__ = "blobs"
+    key: Mapped[str] = mapped_column(String(64), primary_key=True)  # SHA-256 hex of the bytes
+    size: Mapped[int] = mapped_column(BigInteger)  # bytes
+    data: Mapped[bytes | None] = mapped_column(LargeBinary, deferred=True)
+    created_at: Mapped[datetime] = mapped_column(TS, default=utcnow)
+
+
 class Trajectory(Base):
     __tablename__ = "trajectories"
     __table_args__ = (UniqueConstraint("created_by", "idempotency_key"),)
     id: Mapped[int] = mapped_column(ID, primary_key=True)
     name: Mapped[str] = mapped_column(String(300))
     content_type: Mapped[str] = mapped_column(String(100))
-    original: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)  # loaded only where read
-    sha256: Mapped[str] = mapped_column(String(64), index=True)
-    arrays: Mapped[bytes] = mapped_column(LargeBinary, deferred=True)
+    original_key: Mapped[str] = mapped_column(ForeignKey("blobs.key"))  # the upload, byte for byte
+    sha256: Mapped[str] = mapped_column(String(64), index=True)  # = original_key
+    arrays_key: Mapped[str] = mapped_column(ForeignKey("blobs.key"))  # app.storage's npz
     n_samples: Mapped[int] = mapped_column(Integer)
     n_joints: Mapped[int] = mapped_column(Integer)
     duration_s: Mapped[float] = mapped_column(Float)
@@ -175,7 +187,7 @@ class Analysis(Base):
 class AnalysisResult(Base):
     __tablename__ = "analysis_results"
     analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id"), primary_key=True)
-    timeline: Mapped[bytes] = mapped_column(LargeBinary)
+    timeline_key: Mapped[str] = mapped_column(ForeignKey("blobs.key"))  # app.storage's Parquet
     columns: Mapped[list[Any]] = mapped_column(JSON)
 
 

@@ -7,6 +7,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
+from app import blobs
 from app.analyses.service import current_revisions
 
 
@@ -27,4 +28,5 @@ class Inputs:
 def resolve(db: Session, trajectory_id: int, system_id: int | None, parameter_set_id: int | None) -> Inputs:
     """The revisions a new analysis would use (``app.analyses.service.current_revisions``)."""
     traj, sysrev, prev = current_revisions(db, trajectory_id, system_id, parameter_set_id)
-    return Inputs(traj.id, traj.name, traj.arrays, sysrev.id, sysrev.document, prev.id, prev.document)
+    arrays = blobs.get(db, traj.arrays_key)
+    return Inputs(traj.id, traj.name, arrays, sysrev.id, sysrev.document, prev.id, prev.document)

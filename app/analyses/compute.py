@@ -83,6 +83,7 @@ def options_payloads(options: dict[str, Any]) -> tuple[Payload, ...]:
 
 def compute(
     traj: Trajectory,
+    arrays: bytes,
     sysrev: SystemRevision,
     prev: ParameterSetRevision,
     options: dict[str, Any],
@@ -93,7 +94,7 @@ def compute(
     t0 = time.monotonic()
     system = system_of(sysrev)
     params = params_of(prev, system)
-    trajectory = trajectory_from_npz(traj.arrays, system.joint_names, traj.name)
+    trajectory = trajectory_from_npz(arrays, system.joint_names, traj.name)
     progress(0.3)
     opts = AnalysisOptions(nominal=options.get("nominal", "first"), payloads=options_payloads(options))
     result = analyze(system, params, trajectory, opts)

@@ -9,6 +9,7 @@ import pyarrow.csv as pa_csv
 from fastapi import APIRouter, Query, Request, Response
 from sqlalchemy import case, func, select
 
+from app import blobs
 from app.analyses import service
 from app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
 from app.analyses.timeline import TimelineWindowOut, window
@@ -121,7 +122,7 @@ def get_timeline(analysis_id: Id, db: DbDep, _: Reader, format: Literal["csv", "
     res = db.get(AnalysisResult, analysis_id)
     if row.status != "done" or res is None:
         raise Conflict(f"analysis {analysis_id} is {row.status}: no timeline yet")
-    table = timeline_from_parquet(res.timeline)
+    table = timeline_from_parquet(blobs.get(db, res.timeline_key))
     if format == "json":
         import json
 
@@ -157,7 +158,7 @@ def get_timeline_window(
     def load() -> pa.Table:
         res = db.get(AnalysisResult, analysis_id)
         assert res is not None  # written with status done, in the same transaction
-        return timeline_from_parquet(res.timeline)
+        return timeline_from_parquet(blobs.get(db, res.timeline_key))
 
     table = request.app.state.timelines.get(analysis_id, load)
     db.rollback()

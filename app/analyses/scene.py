@@ -12,8 +12,9 @@ import logging
 import numpy as np
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session, undefer
+from sqlalchemy.orm import Session
 
+from app import blobs
 from app.analyses.compute import options_payloads, params_of, system_of
 from app.db import Database
 from app.models import (
@@ -33,16 +34,14 @@ def scene_input(db: Session, analysis: Analysis):  # type: ignore[no-untyped-def
     """The viz package's SceneInput of a done analysis (exactly the inputs it was run on)."""
     from app.viz.scene import SceneInput
 
-    traj = db.scalar(
-        select(Trajectory).where(Trajectory.id == analysis.trajectory_id).options(undefer(Trajectory.arrays))
-    )
+    traj = db.get(Trajectory, analysis.trajectory_id)
     sysrev = db.get(SystemRevision, analysis.system_revision_id)
     prev = db.get(ParameterSetRevision, analysis.parameter_set_revision_id)
     res = db.get(AnalysisResult, analysis.id)
     assert traj is not None and sysrev is not None and prev is not None and res is not None
     system = system_of(sysrev)
-    trajectory = trajectory_from_npz(traj.arrays, system.joint_names, traj.name)
-    table = timeline_from_parquet(res.timeline)
+    trajectory = trajectory_from_npz(blobs.get(db, traj.arrays_key), system.joint_names, traj.name)
+    table = timeline_from_parquet(blobs.get(db, res.timeline_key))
     columns = {name: table.column(name).to_numpy() for name in table.column_names}
     payloads = (*trajectory.payloads, *options_payloads(dict(analysis.options or {})))
     return SceneInput(

@@ -65,7 +65,6 @@ class TableCache:
         return sum(a.nbytes for cols in self.tables.values() for a in cols.values())
 
 
-
 def _finite_list(x: np.ndarray) -> list[float | None]:
     """JSON has no NaN or infinity: those become null."""
     out = x.astype(float).tolist()

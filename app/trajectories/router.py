@@ -6,6 +6,7 @@ import anyio
 from fastapi import APIRouter, Header, Request, Response
 from sqlalchemy import func, select
 
+from app import blobs
 from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
 from app.errors import Unprocessable
 from app.models import Trajectory
@@ -152,7 +153,7 @@ def download_original(trajectory_id: Id, db: DbDep, _: Reader) -> Response:
     """The uploaded bytes, unchanged (check them against ``sha256``)."""
     row = service.get(db, trajectory_id)
     return Response(
-        row.original,
+        blobs.get(db, row.original_key),
         media_type=row.content_type or "application/octet-stream",
         headers={"Content-Disposition": f'attachment; filename="{row.name}"'},
     )

@@ -13,7 +13,7 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app import audit
+from app import audit, blobs
 from app.errors import Conflict, NotFound, Unprocessable
 from app.models import Trajectory
 from app.storage import trajectory_to_npz
@@ -88,9 +88,9 @@ def upload(
     row = Trajectory(
         name=name,
         content_type=content_type,
-        original=data,
+        original_key=blobs.put(db, data, sha),
         sha256=sha,
-        arrays=trajectory_to_npz(traj),
+        arrays_key=blobs.put(db, trajectory_to_npz(traj)),
         n_samples=traj.n_samples,
         n_joints=traj.n_joints,
         duration_s=traj.duration_s,

@@ -19,8 +19,8 @@ from datetime import timedelta
 from typing import Any
 
 from sqlalchemy import or_, select, update
-from sqlalchemy.orm import defer, undefer
 
+from app import blobs
 from app.db import Database
 from app.models import Analysis, AnalysisResult, ParameterSetRevision, SystemRevision, Trajectory, utcnow
 
@@ -85,8 +85,15 @@ def heartbeat(
 
 
 def _finish(
-    db: Database, analysis_id: int, worker_id: str, values: dict[str, Any], result: AnalysisResult | None
+    db: Database,
+    analysis_id: int,
+    worker_id: str,
+    values: dict[str, Any],
+    result: tuple[bytes, list[str]] | None,
 ) -> bool:
+    """Record the end of a job if this worker still holds it (the fence); ``result``: the
+    timeline's Parquet bytes and column names of a done analysis, stored in the same
+    transaction."""
     with db.session() as s:
         res = s.execute(
             update(Analysis)
@@ -98,7 +105,10 @@ def _finish(
             log.warning("analysis %s: lease lost by %s, result dropped", analysis_id, worker_id)
             return False
         if result is not None:
-            s.add(result)
+            timeline, columns = result
+            s.add(
+                AnalysisResult(analysis_id=analysis_id, timeline_key=blobs.put(s, timeline), columns=columns)
+            )
         return True
 
 
@@ -178,15 +188,12 @@ def run_analysis(
                 if _finish(db, analysis_id, worker_id, {"status": "failed", "error": err}, None)
                 else "lost"
             )
-        # the arrays, not the uploaded file (as large again, and never needed here)
-        traj = s.scalar(
-            select(Trajectory)
-            .where(Trajectory.id == a.trajectory_id)
-            .options(defer(Trajectory.original), undefer(Trajectory.arrays))
-        )
+        traj = s.get(Trajectory, a.trajectory_id)
+        assert traj is not None
         sysrev = s.get(SystemRevision, a.system_revision_id)
         prev = s.get(ParameterSetRevision, a.parameter_set_revision_id)
-        inputs = (traj, sysrev, prev, dict(a.options or {}))
+        # the parsed arrays, not the uploaded file (as large again, and never needed here)
+        inputs = (traj, blobs.get(s, traj.arrays_key), sysrev, prev, dict(a.options or {}))
     t0 = time.perf_counter()
     with _Lease(db, analysis_id, worker_id, lease_s, timeout_s, on_timeout) as lease:
         try:
@@ -199,7 +206,7 @@ def run_analysis(
             ok = _finish(db, analysis_id, worker_id, {"status": "failed", "error": error}, None)
             return "failed" if ok else "lost"
     values = outcome.row_values | {"status": "done", "progress": 1.0, "compute_s": time.perf_counter() - t0}
-    result = AnalysisResult(analysis_id=analysis_id, timeline=outcome.timeline, columns=outcome.columns)
+    result = (outcome.timeline, outcome.columns)
     return "done" if _finish(db, analysis_id, worker_id, values, result) else "lost"
 
 

@@ -215,26 +215,68 @@ def test_migrations_down_and_up(settings):
     assert set(inspect(db.engine).get_table_names()) <= {"alembic_version"}
     upgrade(settings, "0001")
     assert _blob_storage(db) in ({"x"}, set())  # TOAST's compressed default (none on SQLite)
-    upgrade(settings)
-    assert {"analyses", "trajectories", "reviews", "audit_log"} <= set(inspect(db.engine).get_table_names())
+    upgrade(settings, "0004")
     if db.engine.dialect.name == "postgresql":
         assert _blob_storage(db) == {"e"}  # uncompressed, out of line (migration 0002)
+    upgrade(settings)
+    assert {"analyses", "trajectories", "reviews", "audit_log", "blobs"} <= set(
+        inspect(db.engine).get_table_names()
+    )
+    if db.engine.dialect.name == "postgresql":
+        assert _blob_storage(db, (("blobs", "data"),)) == {"e"}  # and the blobs' table (0005)
     db.engine.dispose()
 
 
-def _blob_storage(db) -> set[str]:
-    """pg_attribute.attstorage of the blob columns."""
+def test_migration_0005_moves_blobs_out_and_back_without_losing_a_byte(demo):
+    """Uploads, arrays and timelines stored before migration 0005 come through the upgrade
+    (files beside SQLite, the blobs table in PostgreSQL) and back through its downgrade."""
+    from sqlalchemy import inspect, text
+
+    from app.db import downgrade, upgrade
+
+    ed = demo.as_("editor")
+    data = csv_bytes()
+    tid = demo.client.post(
+        f"{API}/trajectories", files={"file": ("m.csv", data, "text/csv")}, headers=ed
+    ).json()
+    aid = demo.client.post(f"{API}/analyses", json={"trajectory_id": tid["id"]}, headers=ed).json()["id"]
+    assert run_worker(demo, 5) == 5  # 4 demo analyses + ours
+    timeline = demo.client.get(f"{API}/analyses/{aid}/timeline", headers=ed).content
+    demo.db.engine.dispose()
+
+    downgrade(demo.settings, "0004")
+    with demo.db.engine.connect() as c:
+        original, arrays = c.execute(
+            text("SELECT original, arrays FROM trajectories WHERE id = :i"), {"i": tid["id"]}
+        ).one()
+        assert bytes(original) == data and len(arrays) > 0
+        assert "blobs" not in inspect(c).get_table_names()
+    demo.db.engine.dispose()
+    upgrade(demo.settings)
+    assert demo.client.get(f"{API}/trajectories/{tid['id']}/original", headers=ed).content == data
+    assert demo.client.get(f"{API}/analyses/{aid}/timeline", headers=ed).content == timeline
+    if demo.settings.is_sqlite:  # the bytes are files beside the database, named by content
+        assert (demo.settings.data_dir / "blobs" / tid["sha256"][:2] / tid["sha256"]).read_bytes() == data
+
+
+def _blob_storage(db, columns=None) -> set[str]:  # type: ignore[no-untyped-def]
+    """pg_attribute.attstorage of the blob columns (default: those before migration 0005)."""
     if db.engine.dialect.name != "postgresql":
         return set()
     from sqlalchemy import text
 
+    columns = columns or (
+        ("trajectories", "original"),
+        ("trajectories", "arrays"),
+        ("analysis_results", "timeline"),
+    )
+    pairs = ", ".join(f"('{t}', '{c}')" for t, c in columns)
     with db.engine.connect() as conn:
         return set(
             conn.execute(
                 text(
-                    "SELECT attstorage FROM pg_attribute WHERE (attrelid::regclass::text, attname) IN "
-                    "(('trajectories', 'original'), ('trajectories', 'arrays'), "
-                    "('analysis_results', 'timeline'))"
+                    "SELECT attstorage FROM pg_attribute "
+                    f"WHERE (attrelid::regclass::text, attname) IN ({pairs})"
                 )
             ).scalars()
         )

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from app import blobs
 from app.models import Trajectory as TrajectoryRow
 from app.storage import trajectory_from_npz, trajectory_to_npz
 from core.analysis import PLATFORM_COLUMNS, AnalysisOptions, AnalysisResult, analyze
@@ -347,8 +348,8 @@ def test_old_format_blob_without_platform_keys_still_analyses(service, lynx):
     parsed = engine_trajectory(system, data, "fast.csv")
     old = io.BytesIO()
     np.savez(old, t=parsed.t, q=parsed.q, qd=parsed.qd, qdd=parsed.qdd)  # the format before issue 5
-    with service.db.session() as s:
-        s.get(TrajectoryRow, tid).arrays = old.getvalue()
+    with service.db.session() as s:  # the row as an upload before issue 5 left it
+        s.get(TrajectoryRow, tid).arrays_key = blobs.put(s, old.getvalue())
     loaded = trajectory_from_npz(old.getvalue(), system.joint_names, "fast.csv")
     assert loaded.platform is None and loaded.payloads == ()
     a = analyse(service, {"trajectory_id": tid})

@@ -48,4 +48,3 @@ def test_a_hung_analysis_fails_at_the_time_limit_and_its_late_result_is_dropped(
     with demo.db.session() as s:  # ... and its result is not stored
         assert s.get(Analysis, aid).status == "failed"
         assert s.scalar(select(AnalysisResult).where(AnalysisResult.analysis_id == aid)) is None
-

@@ -1,0 +1,109 @@
+"""Content-addressed storage of the large byte strings: uploads, their parsed arrays, timelines.
+
+A blob's key is the SHA-256 (hex) of its bytes; the ``blobs`` table has one row per key, and
+the rows that use a blob name it by key (``trajectories.original_key`` …), so equal bytes are
+stored once.  Where the bytes are depends on the database:
+
+- **SQLite** (embedded): in files beside the database, ``<dir>/blobs/ab/ab12…`` (the row's
+  ``data`` is NULL).  A file is written under a temporary name, flushed to disk and renamed into
+  place before the transaction that names it commits, so a committed row always finds its
+  bytes; a transaction that fails afterwards leaves at most an unnamed file (harmless, the next
+  upload of the same bytes reuses it).  Inside SQLite, megabyte blobs went through the
+  write-ahead log and back into the database file: each byte written twice, and under a burst
+  of uploads the log grew by hundreds of MB because readers kept it from restarting — that was
+  half of an upload's cost (bench/RESULTS.md, "Blobs beside the database").
+- **PostgreSQL** (scale-out, workers on other machines): in ``blobs.data``, stored
+  uncompressed out of line (migration 0005, as 0002 did for the old columns).
+
+The functions take a Session or a Connection (a migration passes its own), and never update a
+stored blob: a key's bytes never change.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+from sqlalchemy import Connection, select
+from sqlalchemy.dialects.postgresql import insert as pg_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
+from sqlalchemy.orm import Session
+
+from app.errors import StorageError
+from app.models import Blob
+
+Bind = Session | Connection
+
+
+def blob_dir(bind: Bind) -> Path | None:
+    """The directory of an SQLite database's blob files; None where the database keeps them."""
+    url = (bind.get_bind() if isinstance(bind, Session) else bind).engine.url
+    if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
+        return None
+    return Path(url.database).resolve().parent / "blobs"
+
+
+def _path(root: Path, key: str) -> Path:
+    return root / key[:2] / key
+
+
+def write_file(root: Path, key: str, data: bytes) -> None:
+    """Put ``data`` durably at its place under ``root`` (nothing to do when it is there)."""
+    target = _path(root, key)
+    if target.exists() and target.stat().st_size == len(data):
+        return
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{key[:8]}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    dir_fd = os.open(target.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)  # the rename itself survives a power cut
+    finally:
+        os.close(dir_fd)
+
+
+def put(bind: Bind, data: bytes, key: str | None = None) -> str:
+    """Store ``data`` (once per content) and return its key.  ``key``: its SHA-256 hex when
+    the caller already computed it (an upload does)."""
+    key = key or hashlib.sha256(data).hexdigest()
+    root = blob_dir(bind)
+    if root is not None:
+        write_file(root, key, data)
+        stmt = sqlite_insert(Blob).values(key=key, size=len(data), data=None)
+    else:
+        stmt = pg_insert(Blob).values(key=key, size=len(data), data=data)
+    bind.execute(stmt.on_conflict_do_nothing(index_elements=["key"]))
+    return key
+
+
+def get(bind: Bind, key: str) -> bytes:
+    """The bytes under ``key``; :class:`StorageError` when they are missing or damaged."""
+    root = blob_dir(bind)
+    if root is None:
+        data = bind.execute(select(Blob.data).where(Blob.key == key)).scalar()
+        if data is None:
+            raise StorageError(f"blob {key} is missing from the database")
+        return bytes(data)
+    return read_file(root, key, bind.execute(select(Blob.size).where(Blob.key == key)).scalar())
+
+
+def read_file(root: Path, key: str, size: int | None) -> bytes:
+    """The bytes of the file under ``root`` for ``key``, checked against the stored ``size``."""
+    path = _path(root, key)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise StorageError(f"blob {key} is missing: no file {path}") from None
+    if size is None or len(data) != size:
+        raise StorageError(f"blob {key} is damaged or unknown: {path} has {len(data)} bytes, stored {size}")
+    return data
