@@ -15,8 +15,9 @@ stored once.  Where the bytes are depends on the database:
 - **PostgreSQL** (scale-out, workers on other machines): in ``blobs.data``, stored
   uncompressed out of line (migration 0005, as 0002 did for the old columns).
 
-The functions take a Session or a Connection (a migration passes its own), and never update a
-stored blob: a key's bytes never change.
+Writing is two steps: :func:`stage` puts the bytes in place outside any lock, :func:`put`
+names them in the transaction.  The functions take a Session or a Connection (a migration
+passes its own) and never update a stored blob: a key's bytes never change.
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ from __future__ import annotations
 import hashlib
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
-from sqlalchemy import Connection, select
+from sqlalchemy import Connection, Engine, select
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session
@@ -34,12 +36,16 @@ from sqlalchemy.orm import Session
 from app.errors import StorageError
 from app.models import Blob
 
-Bind = Session | Connection
+Bind = Session | Connection | Engine
+
+
+def _engine(bind: Bind) -> Engine:
+    return (bind.get_bind() if isinstance(bind, Session) else bind).engine
 
 
 def blob_dir(bind: Bind) -> Path | None:
     """The directory of an SQLite database's blob files; None where the database keeps them."""
-    url = (bind.get_bind() if isinstance(bind, Session) else bind).engine.url
+    url = _engine(bind).url
     if url.get_backend_name() != "sqlite" or not url.database or url.database == ":memory:":
         return None
     return Path(url.database).resolve().parent / "blobs"
@@ -72,21 +78,38 @@ def write_file(root: Path, key: str, data: bytes) -> None:
         os.close(dir_fd)
 
 
-def put(bind: Bind, data: bytes, key: str | None = None) -> str:
-    """Store ``data`` (once per content) and return its key.  ``key``: its SHA-256 hex when
-    the caller already computed it (an upload does)."""
+@dataclass(frozen=True)
+class Staged:
+    """Bytes made durable by :func:`stage`, not yet named in the database."""
+
+    key: str
+    size: int
+    data: bytes | None  # for a database that keeps the bytes itself
+
+
+def stage(bind: Bind, data: bytes, key: str | None = None) -> Staged:
+    """Write ``data`` where it belongs (SQLite: its file, synced) without touching the
+    database, so no lock is held meanwhile; :func:`put` names it in the transaction.
+    ``key``: the SHA-256 hex of ``data`` when the caller computed it already (an upload does)."""
     key = key or hashlib.sha256(data).hexdigest()
     root = blob_dir(bind)
     if root is not None:
         write_file(root, key, data)
-        stmt = sqlite_insert(Blob).values(key=key, size=len(data), data=None)
-    else:
-        stmt = pg_insert(Blob).values(key=key, size=len(data), data=data)
+        return Staged(key, len(data), None)
+    return Staged(key, len(data), data)
+
+
+def put(bind: Session | Connection, blob: Staged | bytes) -> str:
+    """Name a staged blob (or stage and name ``bytes``) in the current transaction; its key.
+    Stage first where the transaction already holds a write lock (SQLite has one writer)."""
+    staged = blob if isinstance(blob, Staged) else stage(bind, blob)
+    insert = sqlite_insert if _engine(bind).dialect.name == "sqlite" else pg_insert
+    stmt = insert(Blob).values(key=staged.key, size=staged.size, data=staged.data)
     bind.execute(stmt.on_conflict_do_nothing(index_elements=["key"]))
-    return key
+    return staged.key
 
 
-def get(bind: Bind, key: str) -> bytes:
+def get(bind: Session | Connection, key: str) -> bytes:
     """The bytes under ``key``; :class:`StorageError` when they are missing or damaged."""
     root = blob_dir(bind)
     if root is None:

@@ -30,7 +30,7 @@ def serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from app.db import Database, upgrade
-    from app.main import create_app
+    from app.main import create_app, warm_up
     from app.seed import ensure_admin, seed_demo
 
     settings = _settings(args)
@@ -68,6 +68,7 @@ def serve(args: argparse.Namespace) -> int:
             f"first start: log in as admin with this one-time link (valid 24 h): {base}/login/{login}",
             flush=True,
         )
+    warm_up(app)
     try:
         uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
     finally:

@@ -64,6 +64,42 @@ class _TooLarge(Exception):
     pass
 
 
+def warm_up(app: FastAPI, connections: int = 40) -> None:
+    """Do before the first request what it would otherwise pay for, in the middle of a burst:
+    FastAPI builds its per-route contexts (pydantic adapters) lazily on the first request that
+    walks past them (~40 ms with the event loop held; a request that matches nothing walks past
+    all), and the SQLite pool opens a connection per request thread (``connections``) on first
+    use.  ``tipover serve`` calls this before it listens."""
+    import asyncio
+
+    async def receive() -> Message:
+        return {"type": "http.request", "body": b"", "more_body": False}
+
+    async def send(message: Message) -> None:
+        pass
+
+    scope: Scope = {
+        "type": "http",
+        "asgi": {"version": "3.0"},
+        "http_version": "1.1",
+        "method": "GET",
+        "scheme": "http",
+        "path": f"{API}/-",
+        "raw_path": f"{API}/-".encode(),
+        "root_path": "",
+        "query_string": b"",
+        "headers": [],
+        "client": ("127.0.0.1", 0),
+        "server": ("127.0.0.1", 0),
+    }
+    asyncio.run(app(scope, receive, send))
+    engine = app.state.db.engine
+    if engine.dialect.name == "sqlite":
+        opened = [engine.connect() for _ in range(connections)]
+        for conn in opened:
+            conn.close()  # back into the pool, open
+
+
 def create_app(settings: Settings | None = None, *, autocheckpoint: bool = True) -> FastAPI:
     """The API; ``autocheckpoint=False`` when the caller checkpoints SQLite itself (serve)."""
     settings = settings or Settings()

@@ -45,6 +45,8 @@ _WEIGHT_BLOCK = 1 << 14
 """Samples per block of stencil-weight computation (keeps the temporaries in cache)."""
 _SCAN_BLOCK = 1 << 22
 """Bytes per piece when locating an error in a large CSV file (about 10^4 lines)."""
+_THREADED_PARSE_BYTES = 16 << 20
+"""CSV data larger than this is parsed by pyarrow's thread pool (see ``_parse_numbers``)."""
 _QUANTITIES = ("q", "qd", "qdd")
 _JSON_KEYS = {"q": "positions", "qd": "velocities", "qdd": "accelerations"}
 _UTF8_BOM = b"\xef\xbb\xbf"
@@ -762,10 +764,16 @@ def _column_hint(name: str) -> str | None:
 
 
 def _parse_numbers(data: pa.Buffer, names: list[str]) -> pa.Table:
-    """pyarrow's multi-threaded CSV parse of headerless data, every column float64 (empty = null)."""
+    """pyarrow's CSV parse of headerless data, every column float64 (empty = null).
+
+    Multi-threaded only for files over ``_THREADED_PARSE_BYTES``: below, the threads' hand-offs
+    cost more CPU than they save wall time (2 MiB, 10^4 samples: 8.7-11.3 ms of CPU threaded
+    against 6.0-7.0 ms single, wall 5.5-6.5 against 6.0-7.0 ms), and a service parses many
+    uploads at once anyway."""
+    threads = data.size > _THREADED_PARSE_BYTES
     return pacsv.read_csv(
         pa.BufferReader(data),
-        read_options=pacsv.ReadOptions(column_names=names),
+        read_options=pacsv.ReadOptions(column_names=names, use_threads=threads),
         convert_options=pacsv.ConvertOptions(
             column_types=dict.fromkeys(names, pa.float64()), null_values=[""]
         ),

@@ -5,12 +5,13 @@ from typing import Annotated
 import anyio
 from fastapi import APIRouter, Header, Request, Response
 from sqlalchemy import func, select
+from sqlalchemy.orm import Session
 
 from app import blobs
 from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
 from app.errors import Unprocessable
 from app.models import Trajectory
-from app.security import DbDep, Reader, Runner
+from app.security import DbDep, Principal, Reader, Runner
 from app.systems.service import default_system_id
 from app.trajectories import service
 from app.trajectories.multipart import parse_multipart
@@ -18,9 +19,13 @@ from app.trajectories.schemas import TrajectoryOut
 
 router = APIRouter(prefix="/trajectories", tags=["trajectories"])
 
-# Parsing and storing uploads is CPU and I/O heavy: at most this many at once, in threads of
-# their own, so reads never wait behind a burst of uploads in the shared thread pool.
+# Uploads are handled this many at a time, from the first body byte to the stored row; the
+# others wait with their bodies unread (TCP flow control holds them in the clients' buffers).
+# Streaming 100 bodies at once made every event-loop turn handle 100 sockets' chunks, and a
+# read that needs several turns waited behind all of them (bench/RESULTS.md).  Parsing and
+# storing run in threads of their own, so reads never wait for the shared thread pool either.
 _UPLOADS = anyio.CapacityLimiter(4)
+_RECEIVING = anyio.Semaphore(4)
 
 UPLOAD_BODY = {
     "requestBody": {
@@ -61,6 +66,21 @@ async def upload_trajectory(
 ) -> TrajectoryOut:
     """Upload a trajectory: multipart field ``file`` (CSV or JSON), or the file as the body
     (``application/json`` for ROS 2 JointTrajectory, ``text/csv``)."""
+    async with _RECEIVING:
+        row, created = await _receive_and_store(request, who, db, system_id, name, idempotency_key)
+    if not created:
+        response.status_code = 200
+    return TrajectoryOut.model_validate(row)
+
+
+async def _receive_and_store(
+    request: Request,
+    who: Principal,
+    db: Session,
+    system_id: int | None,
+    name: str | None,
+    idempotency_key: str | None,
+) -> tuple[Trajectory, bool]:
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if ctype == "multipart/form-data":
         raw, multipart = await request.body(), True
@@ -106,10 +126,7 @@ async def upload_trajectory(
         db.commit()
         return row, created
 
-    row, created = await anyio.to_thread.run_sync(store, limiter=_UPLOADS)
-    if not created:
-        response.status_code = 200
-    return TrajectoryOut.model_validate(row)
+    return await anyio.to_thread.run_sync(store, limiter=_UPLOADS)
 
 
 @router.get("", response_model=Page[TrajectoryOut])

@@ -85,12 +85,13 @@ def upload(
             errors=[{"field": "file", "message": "too many samples"}],
         )
     check_platform(system, traj)
+    original, arrays = blobs.stage(db, data, sha), blobs.stage(db, trajectory_to_npz(traj))
     row = Trajectory(
         name=name,
         content_type=content_type,
-        original_key=blobs.put(db, data, sha),
+        original_key=blobs.put(db, original),
         sha256=sha,
-        arrays_key=blobs.put(db, trajectory_to_npz(traj)),
+        arrays_key=blobs.put(db, arrays),
         n_samples=traj.n_samples,
         n_joints=traj.n_joints,
         duration_s=traj.duration_s,

@@ -94,6 +94,7 @@ def _finish(
     """Record the end of a job if this worker still holds it (the fence); ``result``: the
     timeline's Parquet bytes and column names of a done analysis, stored in the same
     transaction."""
+    staged = None if result is None else blobs.stage(db.engine, result[0])  # outside the write lock
     with db.session() as s:
         res = s.execute(
             update(Analysis)
@@ -104,10 +105,9 @@ def _finish(
             s.rollback()
             log.warning("analysis %s: lease lost by %s, result dropped", analysis_id, worker_id)
             return False
-        if result is not None:
-            timeline, columns = result
+        if result is not None and staged is not None:
             s.add(
-                AnalysisResult(analysis_id=analysis_id, timeline_key=blobs.put(s, timeline), columns=columns)
+                AnalysisResult(analysis_id=analysis_id, timeline_key=blobs.put(s, staged), columns=result[1])
             )
         return True
 
