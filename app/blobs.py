@@ -91,8 +91,13 @@ def stage(bind: Bind, data: bytes, key: str | None = None) -> Staged:
     """Write ``data`` where it belongs (SQLite: its file, synced) without touching the
     database, so no lock is held meanwhile; :func:`put` names it in the transaction.
     ``key``: the SHA-256 hex of ``data`` when the caller computed it already (an upload does)."""
+    return stage_at(blob_dir(bind), data, key)
+
+
+def stage_at(root: Path | None, data: bytes, key: str | None = None) -> Staged:
+    """:func:`stage` for a process without a database connection (the upload processes):
+    ``root`` is :func:`blob_dir` of the database, None where the database keeps the bytes."""
     key = key or hashlib.sha256(data).hexdigest()
-    root = blob_dir(bind)
     if root is not None:
         write_file(root, key, data)
         return Staged(key, len(data), None)

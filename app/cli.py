@@ -27,6 +27,9 @@ def _settings(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 
 def serve(args: argparse.Namespace) -> int:
+    from app.memory import configure
+
+    configure()  # before the upload and analysis processes start: they inherit it
     import uvicorn
 
     from app.db import Database, upgrade
@@ -40,7 +43,8 @@ def serve(args: argparse.Namespace) -> int:
         queued = [] if args.no_demo else seed_demo(s, settings.max_samples)
         login = ensure_admin(s)
     db.engine.dispose()
-    app = create_app(settings, autocheckpoint=False)  # _maintain checkpoints SQLite
+    # _maintain checkpoints SQLite
+    app = create_app(settings, autocheckpoint=False, upload_processes=settings.upload_processes)
     from app.analyses.service import dispatch
 
     dispatch(app.state, queued)
@@ -73,6 +77,8 @@ def serve(args: argparse.Namespace) -> int:
         uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
     finally:
         stop.set()
+        if app.state.uploads is not None:
+            app.state.uploads.shutdown()
         if live is not None:
             live.stop()
         if pool is not None:
@@ -196,6 +202,9 @@ def token_command(args: argparse.Namespace) -> int:
 
 
 def worker_command(args: argparse.Namespace) -> int:
+    from app.memory import configure
+
+    configure()
     settings = _settings(args)
     if settings.worker == "celery":
         import os

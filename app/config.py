@@ -27,6 +27,9 @@ class Settings(BaseSettings):
     database_url: str | None = Field(None, description="SQLAlchemy URL; default SQLite in data_dir")
     worker: Literal["embedded", "celery"] = "embedded"
     workers: int = Field(2, ge=0, description="embedded worker processes (0: none, e.g. API-only)")
+    upload_processes: int = Field(
+        2, ge=0, description="processes of `tipover serve` that parse uploads (0: in the request thread)"
+    )
     broker_url: str = "redis://127.0.0.1:6379/0"
     max_upload_bytes: int = Field(200 * 2**20, gt=0)
     max_samples: int = Field(2_000_000, gt=0)

@@ -18,6 +18,7 @@ from app.parameter_sets.router import router as parameter_sets_router
 from app.reviews.router import router as reviews_router
 from app.systems.router import revisions_router as system_revisions_router
 from app.systems.router import router as systems_router
+from app.trajectories.prepare import UploadProcesses
 from app.trajectories.router import router as trajectories_router
 from app.users.router import login_link_router
 from app.users.router import router as users_router
@@ -68,8 +69,9 @@ def warm_up(app: FastAPI, connections: int = 40) -> None:
     """Do before the first request what it would otherwise pay for, in the middle of a burst:
     FastAPI builds its per-route contexts (pydantic adapters) lazily on the first request that
     walks past them (~40 ms with the event loop held; a request that matches nothing walks past
-    all), and the SQLite pool opens a connection per request thread (``connections``) on first
-    use.  ``tipover serve`` calls this before it listens."""
+    all), the SQLite pool opens a connection per request thread (``connections``) on first
+    use, and the upload processes import the engine.  ``tipover serve`` calls this before it
+    listens."""
     import asyncio
 
     async def receive() -> Message:
@@ -93,6 +95,8 @@ def warm_up(app: FastAPI, connections: int = 40) -> None:
         "server": ("127.0.0.1", 0),
     }
     asyncio.run(app(scope, receive, send))
+    if app.state.uploads is not None:
+        app.state.uploads.start()
     engine = app.state.db.engine
     if engine.dialect.name == "sqlite":
         opened = [engine.connect() for _ in range(connections)]
@@ -100,8 +104,13 @@ def warm_up(app: FastAPI, connections: int = 40) -> None:
             conn.close()  # back into the pool, open
 
 
-def create_app(settings: Settings | None = None, *, autocheckpoint: bool = True) -> FastAPI:
-    """The API; ``autocheckpoint=False`` when the caller checkpoints SQLite itself (serve)."""
+def create_app(
+    settings: Settings | None = None, *, autocheckpoint: bool = True, upload_processes: int = 0
+) -> FastAPI:
+    """The API; ``autocheckpoint=False`` when the caller checkpoints SQLite itself (serve);
+    ``upload_processes``: parse uploads in that many processes of their own (serve: the
+    setting ``TIPOVER_UPLOAD_PROCESSES``; the caller shuts ``app.state.uploads`` down), 0: in
+    the request's thread."""
     settings = settings or Settings()
     db = Database(settings, autocheckpoint=autocheckpoint)
     check_migrated(db.engine, settings.sqlalchemy_url)
@@ -119,6 +128,7 @@ def create_app(settings: Settings | None = None, *, autocheckpoint: bool = True)
     app.state.db = db
     app.state.waiters = Waiters(db)
     app.state.timelines = TableCache(512 * 2**20)  # decoded timelines for the plot windows
+    app.state.uploads = UploadProcesses(upload_processes) if upload_processes > 0 else None
     install_handlers(app)
     api = APIRouter(prefix=API)
 

@@ -42,6 +42,10 @@ class InputError(ValueError):
         self.hint = hint
         super().__init__(self.__str__())
 
+    def __reduce__(self) -> tuple[object, ...]:
+        """Pickled with its fields (it crosses from the service's upload processes)."""
+        return (_rebuild, (self.message, self.to_dict()))
+
     def location(self) -> str:
         parts = []
         if self.source:
@@ -75,3 +79,8 @@ class InputError(ValueError):
             }.items()
             if v is not None
         }
+
+
+def _rebuild(message: str, fields: dict[str, object]) -> InputError:
+    fields = {k: v for k, v in fields.items() if k != "message"}
+    return InputError(message, **fields)  # type: ignore[arg-type]

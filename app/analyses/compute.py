@@ -24,7 +24,9 @@ class Outcome:
 
 
 @lru_cache(maxsize=64)
-def _system(revision_id: int, sha: str, document_json: str) -> RobotSystem:
+def system_from_json(revision_id: int, sha: str, document_json: str) -> RobotSystem:
+    """The engine's system of a revision's document (JSON text, sorted keys), cached: revisions
+    never change, so (id, sha) names one system."""
     import json
 
     return load_system(json.loads(document_json))
@@ -43,7 +45,7 @@ def system_of(sysrev: SystemRevision) -> RobotSystem:
     """The engine's system of a stored revision (cached by revision and content hash)."""
     import json
 
-    return _system(sysrev.id, sysrev.sha256, json.dumps(sysrev.document, sort_keys=True))
+    return system_from_json(sysrev.id, sysrev.sha256, json.dumps(sysrev.document, sort_keys=True))
 
 
 def params_of(prev: ParameterSetRevision, system: RobotSystem) -> ParameterSet:

@@ -122,6 +122,7 @@ async def _receive_and_store(
             idempotency_key=idempotency_key,
             max_samples=settings.max_samples,
             release_connection=True,
+            processes=request.app.state.uploads,
         )
         db.commit()
         return row, created

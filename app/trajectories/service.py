@@ -1,27 +1,25 @@
 """Uploads: keep the bytes and their SHA-256, parse and validate with the engine, store arrays.
 
-A platform path in the upload is checked against the upload system's drive here (the
-non-holonomic constraint, eq. 2.46, within ``platform.drive.slip_tolerance``), so a path the
-platform cannot drive is refused at once (422 naming the time and the slip), not at analysis.
+The parsing and validation (:mod:`app.trajectories.prepare`) run in the upload processes when
+the caller has them (``tipover serve``), inline otherwise; refused input raises the engine's
+InputError (422 naming the row and column, or the time and the slip of an undrivable
+platform path).
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app import audit, blobs
-from app.errors import Conflict, NotFound, Unprocessable
+from app.errors import Conflict, NotFound
 from app.models import Trajectory
-from app.storage import trajectory_to_npz
 from app.systems.service import latest_revision
-from core.platform_motion import platform_motion
-from core.system import RobotSystem, load_system
-from core.trajectory import Trajectory as EngineTrajectory
-from core.trajectory import read_trajectory
+from app.trajectories.prepare import UploadProcesses, prepare
 
 
 def _fmt(name: str, content_type: str) -> str | None:
@@ -41,13 +39,6 @@ def find_idempotent(db: Session, user_id: int, key: str, sha: str) -> Trajectory
     return row
 
 
-def check_platform(system: RobotSystem, traj: EngineTrajectory) -> None:
-    """Raise the engine's InputError (422) when the platform path is not drivable by the
-    system's differential drive; nothing to check for a standing platform."""
-    if traj.platform is not None:
-        platform_motion(system, traj.t, traj.platform)
-
-
 def upload(
     db: Session,
     *,
@@ -55,47 +46,45 @@ def upload(
     name: str,
     content_type: str,
     system_id: int,
-    user_id: int,
+    user_id: int | None,
     idempotency_key: str | None,
     max_samples: int,
     release_connection: bool = False,
+    processes: UploadProcesses | None = None,
 ) -> tuple[Trajectory, bool]:
     """Store one upload; returns (row, created).  A retried upload with the same key returns
     the first row.  ``release_connection``: the session holds nothing uncommitted, so it may
-    give its connection back while the file is parsed (CPU work, seconds for big files)."""
+    give its connection back while the file is parsed (CPU work, seconds for big files).
+    ``processes``: where to parse it (default: here)."""
     sha = hashlib.sha256(data).hexdigest()
-    if idempotency_key:
+    if idempotency_key and user_id is not None:
         existing = find_idempotent(db, user_id, idempotency_key, sha)
         if existing is not None:
             return existing, False
-    system = load_system(latest_revision(db, system_id).document)
+    rev = latest_revision(db, system_id)
+    job = {
+        "data": data,
+        "sha256": sha,
+        "name": name,
+        "fmt": _fmt(name, content_type),
+        "system": (rev.id, rev.sha256, json.dumps(rev.document, sort_keys=True)),
+        "max_samples": max_samples,
+        "blob_root": blobs.blob_dir(db),
+    }
     if release_connection:
         db.rollback()
-    traj = read_trajectory(
-        data,
-        n_joints=system.n_joints,
-        joint_names=system.joint_names,
-        fmt=_fmt(name, content_type),
-        source=name,
-        platform_joint=system.drive.joint_name,
-    )  # type: ignore[arg-type]
-    if traj.n_samples > max_samples:
-        raise Unprocessable(
-            f"{name}: {traj.n_samples} samples, the limit is {max_samples}",
-            errors=[{"field": "file", "message": "too many samples"}],
-        )
-    check_platform(system, traj)
-    original, arrays = blobs.stage(db, data, sha), blobs.stage(db, trajectory_to_npz(traj))
+    prepared = processes.run(**job) if processes is not None else prepare(**job)
+    original = prepared.original or blobs.Staged(sha, len(data), data)
     row = Trajectory(
         name=name,
         content_type=content_type,
         original_key=blobs.put(db, original),
         sha256=sha,
-        arrays_key=blobs.put(db, arrays),
-        n_samples=traj.n_samples,
-        n_joints=traj.n_joints,
-        duration_s=traj.duration_s,
-        derived=list(traj.derived),
+        arrays_key=blobs.put(db, prepared.arrays),
+        n_samples=prepared.n_samples,
+        n_joints=prepared.n_joints,
+        duration_s=prepared.duration_s,
+        derived=prepared.derived,
         idempotency_key=idempotency_key,
         created_by=user_id,
     )
@@ -104,7 +93,7 @@ def upload(
         db.flush()
     except IntegrityError:  # a concurrent retry with the same key won the race
         db.rollback()
-        if idempotency_key:
+        if idempotency_key and user_id is not None:
             existing = find_idempotent(db, user_id, idempotency_key, sha)
             if existing is not None:
                 return existing, False
