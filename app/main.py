@@ -16,6 +16,7 @@ from app.identifications.router import router as identifications_router
 from app.parameter_sets.router import revisions_router as parameter_revisions_router
 from app.parameter_sets.router import router as parameter_sets_router
 from app.reviews.router import router as reviews_router
+from app.security import TokenCache
 from app.systems.router import revisions_router as system_revisions_router
 from app.systems.router import router as systems_router
 from app.trajectories.prepare import UploadProcesses
@@ -127,6 +128,7 @@ def create_app(
     app.state.settings = settings
     app.state.db = db
     app.state.waiters = Waiters(db)
+    app.state.tokens = TokenCache()
     app.state.timelines = TableCache(512 * 2**20)  # decoded timelines for the plot windows
     app.state.uploads = UploadProcesses(upload_processes) if upload_processes > 0 else None
     install_handlers(app)

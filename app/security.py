@@ -7,6 +7,11 @@ everything, including systems, parameter sets, users and tokens.
 Secrets (tokens, session ids, login links) are random 256-bit strings; only their SHA-256 is
 stored (a fast hash is right for high-entropy secrets).  Passwords use scrypt.  Cookie
 sessions need the ``X-CSRF-Token`` header on every state-changing request.
+
+A verified API token is trusted for ``TOKEN_CACHE_S`` without asking the database again
+(:class:`TokenCache`; two queries on every request were a quarter of the API's time under the
+upload bench): a revocation takes effect at once in the process that made it, and within that
+time in the others (several API processes in the scale-out).
 """
 
 from __future__ import annotations
@@ -14,6 +19,8 @@ from __future__ import annotations
 import hashlib
 import hmac
 import secrets
+import threading
+import time
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Annotated
@@ -128,6 +135,36 @@ def _detach(db: Session, user: User) -> User:
 TOUCH_EVERY = timedelta(minutes=5)
 
 
+TOKEN_CACHE_S = 5.0
+
+
+class TokenCache:
+    """Token hash -> (caller's user, time of the check) for ``ttl_s`` seconds; thread-safe."""
+
+    def __init__(self, ttl_s: float = TOKEN_CACHE_S, max_entries: int = 10_000) -> None:
+        self.ttl_s, self.max_entries = ttl_s, max_entries
+        self._entries: dict[str, tuple[float, User]] = {}
+        self._lock = threading.Lock()
+
+    def get(self, token_hash: str) -> User | None:
+        with self._lock:
+            hit = self._entries.get(token_hash)
+        if hit is None or time.monotonic() - hit[0] > self.ttl_s:
+            return None
+        return hit[1]
+
+    def put(self, token_hash: str, user: User) -> None:
+        with self._lock:
+            if len(self._entries) >= self.max_entries:
+                self._entries.clear()
+            self._entries[token_hash] = (time.monotonic(), user)
+
+    def clear(self) -> None:
+        """Forget every check (after a revocation or a change of a user)."""
+        with self._lock:
+            self._entries.clear()
+
+
 def _touch(db: Session, tok: ApiToken) -> None:
     """Record when a token was last used, to the nearest few minutes (a write on every request
     would serialise all API calls on SQLite's write lock)."""
@@ -143,14 +180,21 @@ def authenticate(request: Request, db: Session) -> Principal:
         scheme, _, value = auth.partition(" ")
         if scheme.lower() != "bearer" or not value:
             raise NotAuthenticated("use 'Authorization: Bearer <token>'")
-        tok = db.scalar(select(ApiToken).where(ApiToken.token_hash == sha256(value.strip())))
+        token_hash = sha256(value.strip())
+        cache: TokenCache = request.app.state.tokens
+        cached = cache.get(token_hash)
+        if cached is not None:
+            return Principal(cached, "token")
+        tok = db.scalar(select(ApiToken).where(ApiToken.token_hash == token_hash))
         if tok is None or tok.revoked_at is not None:
             raise NotAuthenticated("unknown or revoked API token")
         user = db.get(User, tok.user_id)
         if user is None or user.disabled:
             raise NotAuthenticated("the token's user is disabled")
         _touch(db, tok)
-        return Principal(_detach(db, user), "token")
+        user = _detach(db, user)
+        cache.put(token_hash, user)
+        return Principal(user, "token")
     cookie = request.cookies.get(SESSION_COOKIE)
     if cookie:
         sess = db.scalar(select(BrowserSession).where(BrowserSession.session_hash == sha256(cookie)))

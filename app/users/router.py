@@ -165,7 +165,7 @@ def new_token(body: TokenIn, db: DbDep, who: Reader) -> NewTokenOut:
 
 
 @router.delete("/tokens/{token_id}", status_code=204)
-def revoke_token(token_id: Id, db: DbDep, who: Reader) -> Response:
+def revoke_token(token_id: Id, request: Request, db: DbDep, who: Reader) -> Response:
     tok = db.get(ApiToken, token_id)
     if tok is None or (tok.user_id != who.user.id and not who.can("admin")):
         raise NotFound(f"no token {token_id}")
@@ -173,6 +173,7 @@ def revoke_token(token_id: Id, db: DbDep, who: Reader) -> Response:
         tok.revoked_at = utcnow()
         audit.record(db, who.user.id, "revoke", "token", tok.id)
         db.commit()
+        request.app.state.tokens.clear()  # at once here; other API processes within TOKEN_CACHE_S
     return Response(status_code=204)
 
 

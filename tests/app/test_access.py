@@ -302,9 +302,16 @@ def test_malformed_authorization_is_401(service, authorization):
 
 
 def test_disabled_user_is_locked_out(service):
+    """Also once the token was verified: a checked token is trusted for the token cache's
+    time (app.security.TOKEN_CACHE_S, shortened here), then asked about again."""
+    import time
+
     c, viewer = service.client, service.as_("viewer")
+    assert c.get(f"{API}/me", headers=viewer).status_code == 200
+    c.app.state.tokens.ttl_s = 0.2
     with service.db.session() as s:
         s.execute(update(User).where(User.username == "viewer-user").values(disabled=True))
+    time.sleep(0.3)
     assert is_problem(c.get(f"{API}/me", headers=viewer), 401)
 
 
@@ -438,5 +445,6 @@ def test_token_last_use_is_recorded_at_most_every_few_minutes(service):
     assert c.get("/api/v1/tokens", headers=h).json()[0]["last_used_at"] == first  # not rewritten
     with service.db.session() as s:  # pretend the last use was long ago
         s.execute(update(ApiToken).values(last_used_at=utcnow() - TOUCH_EVERY - timedelta(seconds=1)))
+    c.app.state.tokens.clear()  # as once the token cache's time (TOKEN_CACHE_S) has passed
     c.get("/api/v1/me", headers=h)
     assert c.get("/api/v1/tokens", headers=h).json()[0]["last_used_at"] > first
