@@ -144,7 +144,20 @@ class TokenCache:
     def __init__(self, ttl_s: float = TOKEN_CACHE_S, max_entries: int = 10_000) -> None:
         self.ttl_s, self.max_entries = ttl_s, max_entries
         self._entries: dict[str, tuple[float, User]] = {}
+        self._touched: dict[str, float] = {}
         self._lock = threading.Lock()
+
+    def claim_touch(self, token_hash: str) -> bool:
+        """True for one caller per token every ``TOUCH_EVERY``: that one records the last use
+        (100 first requests at once all wrote it, one after the other on SQLite's lock)."""
+        now = time.monotonic()
+        with self._lock:
+            if now - self._touched.get(token_hash, -1e18) < TOUCH_EVERY.total_seconds():
+                return False
+            if len(self._touched) >= self.max_entries:
+                self._touched.clear()
+            self._touched[token_hash] = now
+            return True
 
     def get(self, token_hash: str) -> User | None:
         with self._lock:
@@ -163,6 +176,7 @@ class TokenCache:
         """Forget every check (after a revocation or a change of a user)."""
         with self._lock:
             self._entries.clear()
+            self._touched.clear()
 
 
 def _touch(db: Session, tok: ApiToken) -> None:
@@ -191,7 +205,8 @@ def authenticate(request: Request, db: Session) -> Principal:
         user = db.get(User, tok.user_id)
         if user is None or user.disabled:
             raise NotAuthenticated("the token's user is disabled")
-        _touch(db, tok)
+        if cache.claim_touch(token_hash):
+            _touch(db, tok)
         user = _detach(db, user)
         cache.put(token_hash, user)
         return Principal(user, "token")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -83,8 +84,16 @@ def prepare(
     )
 
 
-def _start(nice: int) -> None:
+def _start(nice: int, parent_pid: int) -> None:
     os.nice(nice)
+    threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True).start()
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """An upload process outlives no server: killed -9, the server cannot shut the pool down."""
+    while os.getppid() == parent_pid:
+        time.sleep(1.0)
+    os._exit(0)
 
 
 def _ready() -> int:
@@ -103,7 +112,10 @@ class UploadProcesses:
 
     def _new(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
-            self.n, mp_context=mp.get_context("spawn"), initializer=_start, initargs=(self.nice,)
+            self.n,
+            mp_context=mp.get_context("spawn"),
+            initializer=_start,
+            initargs=(self.nice, os.getpid()),
         )
 
     def start(self) -> list[int]:
