@@ -1,9 +1,10 @@
 """Crash recovery with real processes, and racing claims on one analysis.
 
 ``tipover serve`` (API + embedded workers) is killed with SIGKILL while analyses run, its
-workers must exit by themselves, and a restarted server must finish every analysis exactly
-once: status ``done``, one ``analysis_results`` row each, and ``attempts > 1`` for the ones in
-flight at the kill (the proof that they were claimed again, not finished by an orphan).
+workers and upload processes must exit by themselves, and a restarted server must finish
+every analysis exactly once: status ``done``, one ``analysis_results`` row each, and
+``attempts > 1`` for the ones in flight at the kill (the proof that they were claimed again,
+not finished by an orphan).
 The helpers here are shared with ``test_celery.py``.
 """
 
@@ -247,7 +248,7 @@ def test_killed_server_restarts_and_finishes_every_analysis_once(kind, tmp_path,
         server, base = start_server(procs, env, "serve-1")
         wait_until("both workers to compute", 60, lambda: count(base, auth, "running") == 2, every=0.1)
         workers = children(server.pid)
-        assert len(workers) >= 2, workers  # the worker processes (and multiprocessing's tracker)
+        assert len(workers) >= 4, workers  # 2 analysis + 2 upload processes (+ multiprocessing's tracker)
         server.kill()
         server.wait(10)
         wait_until("the workers to exit after their parent", 10, lambda: not any(map(alive, workers)))

@@ -632,3 +632,16 @@ def test_any_bytes_give_a_trajectory_or_an_input_error(data):
             assert err.message and err.source == "<bytes>"
         else:
             assert np.isfinite(traj.q).all() and (np.diff(traj.t) > 0).all()
+
+
+def test_an_input_error_keeps_its_location_through_pickle():
+    """The service parses uploads in processes of their own: the error that comes back must
+    still name the file, row and column (and hint)."""
+    import pickle
+
+    bad = b"t,q1,q2,q3,q4,q5,q6\n0,0,0,0,0,0,0\n0.01,0,zz,0,0,0,0\n"
+    with pytest.raises(InputError) as caught:
+        read_trajectory(bad, n_joints=6, fmt="csv", source="bad.csv")
+    err = pickle.loads(pickle.dumps(caught.value))
+    assert type(err) is InputError and err.to_dict() == caught.value.to_dict()
+    assert (err.source, err.row, err.column) == ("bad.csv", 3, "q2") and str(err) == str(caught.value)

@@ -1,0 +1,73 @@
+"""The blob store (app/blobs.py) on a real SQLite file and the real PostgreSQL: where the bytes
+go, that equal bytes are stored once, that bytes staged by a transaction that then failed are
+no row (and are reused), and that a lost or damaged file is reported, not served."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+from sqlalchemy import func, select
+
+from app import blobs
+from app.errors import StorageError
+from app.models import Blob
+
+from .test_api import API, csv_bytes
+
+
+def test_bytes_are_stored_once_by_content_where_the_database_keeps_them(service):
+    data = b"t,q1\n0,0\n" * 1000
+    key = hashlib.sha256(data).hexdigest()
+    with service.db.session() as s:
+        assert blobs.put(s, data) == key
+        assert blobs.put(s, blobs.stage(s, data)) == key  # again: nothing new
+    with service.db.session() as s:
+        assert s.scalar(select(func.count()).select_from(Blob).where(Blob.key == key)) == 1
+        row = s.get(Blob, key)
+        assert row is not None and row.size == len(data)
+        assert blobs.get(s, key) == data
+        in_row = s.scalar(select(Blob.data).where(Blob.key == key))
+    path = service.settings.data_dir / "blobs" / key[:2] / key
+    if service.settings.is_sqlite:  # a file beside the database, the row without the bytes
+        assert path.read_bytes() == data and in_row is None
+    else:  # PostgreSQL: in the row, no file
+        assert bytes(in_row) == data and not path.exists()
+
+
+def test_staged_bytes_of_a_failed_transaction_are_no_row_and_are_reused(service):
+    data = bytes(range(256)) * 4096
+    key = hashlib.sha256(data).hexdigest()
+    with pytest.raises(RuntimeError), service.db.session() as s:
+        blobs.put(s, blobs.stage(s, data))
+        raise RuntimeError("the upload failed after its blob was named")
+    with service.db.session() as s:
+        assert s.get(Blob, key) is None
+        assert blobs.put(s, data) == key
+    with service.db.session() as s:
+        assert blobs.get(s, key) == data
+
+
+@pytest.mark.parametrize("db_kind", ["sqlite"])  # PostgreSQL keeps the bytes in the row
+def test_a_lost_or_damaged_blob_file_is_an_error_not_wrong_bytes(service):
+    ed = service.as_("admin")
+    from app.seed import seed_demo
+
+    with service.db.session() as s:
+        seed_demo(s, service.settings.max_samples)
+    data = csv_bytes()
+    traj = service.client.post(
+        f"{API}/trajectories", files={"file": ("m.csv", data, "text/csv")}, headers=ed
+    ).json()
+    path = service.settings.data_dir / "blobs" / traj["sha256"][:2] / traj["sha256"]
+    path.write_bytes(data[:-10])  # damaged: shorter than stored
+    with service.db.session() as s, pytest.raises(StorageError, match="damaged"):
+        blobs.get(s, traj["sha256"])
+    path.unlink()  # lost
+    with service.db.session() as s, pytest.raises(StorageError, match="missing"):
+        blobs.get(s, traj["sha256"])
+    from fastapi.testclient import TestClient
+
+    served = TestClient(service.client.app, raise_server_exceptions=False)
+    r = served.get(f"{API}/trajectories/{traj['id']}/original", headers=ed)
+    assert r.status_code == 500 and r.json()["title"] == "Internal error"  # logged, no internals
