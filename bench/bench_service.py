@@ -1,7 +1,7 @@
 """Service benchmark: concurrent uploads and analyses against a real `tipover serve`.
 
 Run:  .venv/bin/python bench/bench_service.py [--clients 100] [--samples 10000] [--db sqlite|postgres]
-      [--workers 2] [--read-hz 20]
+      [--workers 2] [--read-hz 20] [--runs N]
 
 Starts `tipover serve` (embedded workers, fresh data directory) as a subprocess on a free
 loopback port, makes an editor token with `tipover token create`, then from this process runs
@@ -10,7 +10,9 @@ submit its analysis with ``?wait`` (the program editor's call: the verdict in th
 while a probe, a third process, reads `GET /analyses/{id}` at ``--read-hz``.  Reports throughput (analyses
 finished per second from the first upload to the last verdict), upload and submit-to-verdict
 latency, and the read latency p50/p99.  Every request is bounded; the server is stopped at
-the end.  Prints a Markdown block for bench/RESULTS.md.
+the end.  ``--runs N`` repeats that with a fresh server each time and pools the latencies
+(one run's ~80 probe reads make its p99 its one slowest read).  Prints a Markdown block for
+bench/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -128,27 +130,15 @@ async def run(
         "done": statuses.count("done"),
         "failed": statuses.count("failed"),
         "stored": total,
-        "upload_p50": pct(upload_lat, 50),
-        "upload_p99": pct(upload_lat, 99),
-        "e2e_p50": pct(e2e, 50),
-        "e2e_p99": pct(e2e, 99),
-        "read_p50": pct(read_lat, 50),
-        "read_p99": pct(read_lat, 99),
-        "reads": len(read_lat),
+        "upload_lat": upload_lat,
+        "e2e": e2e,
+        "read_lat": read_lat,
         "mean_upload_mib": statistics.mean(len(b) for b in bodies) / 2**20,
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--clients", type=int, default=100)
-    ap.add_argument("--samples", type=int, default=10_000)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--db", choices=["sqlite", "postgres"], default="sqlite")
-    ap.add_argument("--read-hz", type=float, default=20.0, help="rate of the GET /analyses/{id} probe")
-    ap.add_argument("--preupload", action="store_true", help="upload first, time the analyses alone")
-    ap.add_argument("--positions-only", action="store_true", help="upload t, q only (the engine derives)")
-    a = ap.parse_args()
+def one_run(a: argparse.Namespace) -> dict[str, object]:
+    """One fresh ``tipover serve`` (new data directory), the clients' burst, the server stopped."""
     port = free_port()
     with tempfile.TemporaryDirectory() as data:
         env = os.environ | {"TIPOVER_DATA_DIR": data, "TIPOVER_WORKERS": str(a.workers)}
@@ -196,27 +186,47 @@ def main() -> None:
             log.close()
             if a.db == "postgres":
                 subprocess.run(["psql", "-h", "127.0.0.1", "-U", "postgres", "-qc", f"DROP DATABASE {name}"])
-    rate = a.clients / res["wall"]  # type: ignore[operator]
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--clients", type=int, default=100)
+    ap.add_argument("--samples", type=int, default=10_000)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--db", choices=["sqlite", "postgres"], default="sqlite")
+    ap.add_argument("--read-hz", type=float, default=20.0, help="rate of the GET /analyses/{id} probe")
+    ap.add_argument("--preupload", action="store_true", help="upload first, time the analyses alone")
+    ap.add_argument("--positions-only", action="store_true", help="upload t, q only (the engine derives)")
+    ap.add_argument("--runs", type=int, default=1, help="fresh servers in a row; latencies pooled")
+    a = ap.parse_args()
+    runs = [one_run(a) for _ in range(a.runs)]
+    rates = [a.clients / r["wall"] for r in runs]
+    res = {k: [x for r in runs for x in r[k]] for k in ("upload_lat", "e2e", "read_lat")}
+    res |= {k: sum(r[k] for r in runs) for k in ("done", "failed", "stored")}
+    res["mean_upload_mib"] = runs[0]["mean_upload_mib"]
     print(
         f"### Service ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, {a.db}, "
-        f"{a.workers} embedded workers)\n"
+        f"{a.workers} embedded workers, {a.runs} run{'s' if a.runs > 1 else ''})\n"
     )
     print("| what | figure |\n|---|---|")
     print(
         f"| {a.clients} concurrent clients, each upload ({res['mean_upload_mib']:.2f} MiB CSV, "
         f"{a.samples:,} samples) + analysis | {res['done']} done, {res['failed']} failed, "
-        f"{res['stored'] - 4} stored (plus the 4 demo trajectories) |"
+        f"{res['stored'] - 4 * a.runs} stored (plus the 4 demo trajectories per run) |"
     )
     window = "first submit to last verdict (uploads first)" if a.preupload else "first upload to last verdict"
-    print(f"| throughput, {window} | **{rate:.1f} analyses/s** ({res['wall']:.2f} s) |")
-    print(f"| upload latency p50 / p99 | {res['upload_p50']:.0f} / {res['upload_p99']:.0f} ms |")
+    each = ", ".join(f"{r:.1f}" for r in rates)
+    print(f"| throughput, {window} | **{statistics.median(rates):.1f} analyses/s** median ({each}) |")
+    up, e2e, rd = res["upload_lat"], res["e2e"], res["read_lat"]
+    print(f"| upload latency p50 / p99 | {pct(up, 50):.0f} / {pct(up, 99):.0f} ms |")
     print(
-        f"| `POST /analyses?wait`, submit to verdict, p50 / p99 | {res['e2e_p50']:.0f} / "
-        f"{res['e2e_p99']:.0f} ms |"
+        f"| `POST /analyses?wait`, submit to verdict, p50 / p99 | {pct(e2e, 50):.0f} / "
+        f"{pct(e2e, 99):.0f} ms |"
     )
     print(
-        f"| `GET /analyses/{{id}}` under that load, p50 / p99 ({res['reads']} reads) | "
-        f"{res['read_p50']:.1f} / **{res['read_p99']:.1f} ms** |"
+        f"| `GET /analyses/{{id}}` under that load, p50 / p99 ({len(rd)} reads) | "
+        f"{pct(rd, 50):.1f} / **{pct(rd, 99):.1f} ms** |"
     )
 
 
