@@ -21,6 +21,7 @@ import hmac
 import secrets
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from typing import Annotated
@@ -145,7 +146,26 @@ class TokenCache:
         self.ttl_s, self.max_entries = ttl_s, max_entries
         self._entries: dict[str, tuple[float, User]] = {}
         self._touched: dict[str, float] = {}
+        self._checking: dict[str, threading.Lock] = {}
         self._lock = threading.Lock()
+
+    def lookup(self, token_hash: str, check: Callable[[], User]) -> User:
+        """The cached user of ``token_hash``, else ``check()`` (which raises for a bad token)
+        cached: one check per token at a time, so 100 first requests with one token make one
+        check, not 100 (they arrived together at the upload bench's start)."""
+        user = self.get(token_hash)
+        if user is not None:
+            return user
+        with self._lock:
+            if len(self._checking) >= self.max_entries:
+                self._checking.clear()
+            key_lock = self._checking.setdefault(token_hash, threading.Lock())
+        with key_lock:
+            user = self.get(token_hash)
+            if user is None:
+                user = check()
+                self.put(token_hash, user)
+            return user
 
     def claim_touch(self, token_hash: str) -> bool:
         """True for one caller per token every ``TOUCH_EVERY``: that one records the last use
@@ -196,20 +216,19 @@ def authenticate(request: Request, db: Session) -> Principal:
             raise NotAuthenticated("use 'Authorization: Bearer <token>'")
         token_hash = sha256(value.strip())
         cache: TokenCache = request.app.state.tokens
-        cached = cache.get(token_hash)
-        if cached is not None:
-            return Principal(cached, "token")
-        tok = db.scalar(select(ApiToken).where(ApiToken.token_hash == token_hash))
-        if tok is None or tok.revoked_at is not None:
-            raise NotAuthenticated("unknown or revoked API token")
-        user = db.get(User, tok.user_id)
-        if user is None or user.disabled:
-            raise NotAuthenticated("the token's user is disabled")
-        if cache.claim_touch(token_hash):
-            _touch(db, tok)
-        user = _detach(db, user)
-        cache.put(token_hash, user)
-        return Principal(user, "token")
+
+        def check() -> User:
+            tok = db.scalar(select(ApiToken).where(ApiToken.token_hash == token_hash))
+            if tok is None or tok.revoked_at is not None:
+                raise NotAuthenticated("unknown or revoked API token")
+            user = db.get(User, tok.user_id)
+            if user is None or user.disabled:
+                raise NotAuthenticated("the token's user is disabled")
+            if cache.claim_touch(token_hash):
+                _touch(db, tok)
+            return _detach(db, user)
+
+        return Principal(cache.lookup(token_hash, check), "token")
     cookie = request.cookies.get(SESSION_COOKIE)
     if cookie:
         sess = db.scalar(select(BrowserSession).where(BrowserSession.session_hash == sha256(cookie)))
