@@ -11,7 +11,7 @@ stored once.  Where the bytes are depends on the database:
   upload of the same bytes reuses it).  Inside SQLite, megabyte blobs went through the
   write-ahead log and back into the database file: each byte written twice, and under a burst
   of uploads the log grew by hundreds of MB because readers kept it from restarting — that was
-  half of an upload's cost (bench/RESULTS.md, "Blobs beside the database").
+  half of an upload's cost (bench/RESULTS.md, service, session 3, item 1).
 - **PostgreSQL** (scale-out, workers on other machines): in ``blobs.data``, stored
   uncompressed out of line (migration 0005, as 0002 did for the old columns).
 

@@ -3,7 +3,7 @@
 :func:`prepare` needs no database: it gets the system's document and where the blob files go,
 so ``tipover serve`` runs it in :class:`UploadProcesses` — processes of their own, niced like
 the analysis workers.  In the API process the same work held the GIL and both cores while
-100 uploads arrived, and reads waited behind it (p50 45–55 ms against 9–12 ms with the
+100 uploads arrived, and reads waited behind it (read p50 45–55 ms against 10–15 ms with the
 processes, bench/RESULTS.md).  Elsewhere (tests, the demo seed) it runs inline.
 """
 
@@ -119,7 +119,8 @@ class UploadProcesses:
         )
 
     def start(self) -> list[int]:
-        """Start all processes now (each imports the engine: a second or so); their pids."""
+        """Start the processes now (each imports the engine: a second or so); the pids that
+        answered (one per process when all start at once, as at ``tipover serve``'s start)."""
         return [f.result() for f in [self._pool.submit(_ready) for _ in range(self.n)]]
 
     def run(self, **kwargs: Any) -> Prepared:
