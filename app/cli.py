@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import threading
 from collections.abc import Sequence
@@ -73,6 +74,10 @@ def serve(args: argparse.Namespace) -> int:
             flush=True,
         )
     warm_up(app)
+    # uvicorn stops gracefully on SIGTERM, then raises the signal again under the handler that
+    # was there before it: the default one ended the process at once, skipping the clean-up below
+    # (the workers only noticed their parent gone, the upload processes were left behind)
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     try:
         uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
     finally:
@@ -84,6 +89,10 @@ def serve(args: argparse.Namespace) -> int:
         if pool is not None:
             pool.shutdown()
     return 0
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(0)
 
 
 def _start_live_viewer(state):  # type: ignore[no-untyped-def]

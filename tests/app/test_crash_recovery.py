@@ -315,3 +315,20 @@ def test_a_worker_that_lost_its_lease_stores_nothing(demo):  # type: ignore[no-u
         replacement = pool.submit(_run, demo, aid, "replacement")
         assert (stalled.result(60), replacement.result(60)) == ("lost", "done")
     assert jobs(demo.settings)[aid] == Job("done", 2, "replacement", 1)
+
+
+def test_sigterm_stops_the_server_and_its_processes_cleanly(tmp_path, request):  # type: ignore[no-untyped-def]
+    """``docker stop``/systemd send SIGTERM: uvicorn shuts down, then the server's own clean-up
+    runs (it used to be skipped: uvicorn raises the signal again after its shutdown), so the
+    worker and upload processes are stopped by it, not left to notice their parent gone."""
+    settings = make_settings("sqlite", tmp_path, request)
+    env = service_env(settings, worker="embedded", workers=2)
+    with Procs(tmp_path) as procs:
+        server, _ = start_server(procs, env, "serve")
+        kids = children(server.pid)
+        assert len(kids) >= 4, kids  # 2 analysis + 2 upload processes (+ multiprocessing's tracker)
+        server.terminate()
+        assert server.wait(30) == 0
+        wait_until("the server's processes to exit", 10, lambda: not any(map(alive, kids)))
+    log = (tmp_path / "serve.log").read_text()
+    assert "is gone" not in log and "leaked" not in log, log[-2000:]
