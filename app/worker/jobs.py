@@ -22,6 +22,7 @@ from sqlalchemy import or_, select, update
 
 from app import blobs
 from app.db import Database
+from app.errors import StorageError
 from app.models import Analysis, AnalysisResult, ParameterSetRevision, SystemRevision, Trajectory, utcnow
 
 log = logging.getLogger("tipover.worker")
@@ -192,8 +193,14 @@ def run_analysis(
         assert traj is not None
         sysrev = s.get(SystemRevision, a.system_revision_id)
         prev = s.get(ParameterSetRevision, a.parameter_set_revision_id)
-        # the parsed arrays, not the uploaded file (as large again, and never needed here)
-        inputs = (traj, blobs.get(s, traj.arrays_key), sysrev, prev, dict(a.options or {}))
+        try:  # the parsed arrays, not the uploaded file (as large again, and never needed here)
+            arrays = blobs.get(s, traj.arrays_key)
+        except StorageError as exc:  # the data directory lost a file: say so, do not retry
+            log.error("analysis %s: %s", analysis_id, exc)
+            err = {"message": f"the trajectory's stored arrays cannot be read: {exc}"}
+            ok = _finish(db, analysis_id, worker_id, {"status": "failed", "error": err}, None)
+            return "failed" if ok else "lost"
+        inputs = (traj, arrays, sysrev, prev, dict(a.options or {}))
     t0 = time.perf_counter()
     with _Lease(db, analysis_id, worker_id, lease_s, timeout_s, on_timeout) as lease:
         try:

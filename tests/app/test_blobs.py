@@ -13,6 +13,7 @@ from app import blobs
 from app.errors import StorageError
 from app.models import Blob
 
+from .conftest import run_worker
 from .test_api import API, csv_bytes
 
 
@@ -71,3 +72,12 @@ def test_a_lost_or_damaged_blob_file_is_an_error_not_wrong_bytes(service):
     served = TestClient(service.client.app, raise_server_exceptions=False)
     r = served.get(f"{API}/trajectories/{traj['id']}/original", headers=ed)
     assert r.status_code == 500 and r.json()["title"] == "Internal error"  # logged, no internals
+    with service.db.session() as s:  # its arrays lost too: an analysis fails and says why
+        from app.models import Trajectory
+
+        arrays_key = s.get(Trajectory, traj["id"]).arrays_key
+    (service.settings.data_dir / "blobs" / arrays_key[:2] / arrays_key).unlink()
+    aid = service.client.post(f"{API}/analyses", json={"trajectory_id": traj["id"]}, headers=ed).json()["id"]
+    assert run_worker(service, 5) == 5  # the demo's four and this one
+    a = service.client.get(f"{API}/analyses/{aid}", headers=ed).json()
+    assert a["status"] == "failed" and "stored arrays cannot be read" in a["error"]["message"], a
