@@ -1,4 +1,4 @@
-"""Small shared pieces of the routers: paging, JSON hashing, revision lookups."""
+"""Small shared pieces of the routers and services: paging, JSON hashing, lookups by id."""
 
 from __future__ import annotations
 
@@ -10,8 +10,20 @@ from typing import Annotated, Any, Generic, TypeVar
 from annotated_types import Interval
 from fastapi import Query
 from pydantic import AfterValidator, BaseModel, ConfigDict, field_validator
+from sqlalchemy.orm import Session
+
+from app.errors import NotFound
 
 T = TypeVar("T")
+M = TypeVar("M")
+
+
+def fetch(db: Session, model: type[M], row_id: int, what: str) -> M:
+    """The row of ``model`` with primary key ``row_id``; 404 ``no <what> <id>`` when there is none."""
+    row = db.get(model, row_id)
+    if row is None:
+        raise NotFound(f"no {what} {row_id}")
+    return row
 
 
 class Page(BaseModel, Generic[T]):

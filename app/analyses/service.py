@@ -8,7 +8,8 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from app import audit
-from app.errors import Conflict, NotFound
+from app.common import fetch
+from app.errors import Conflict
 from app.models import Analysis, ParameterSetRevision, Review, SystemRevision, Trajectory
 from app.parameter_sets import service as parameter_sets
 from app.systems import service as systems
@@ -77,10 +78,7 @@ def dispatch(state: Any, analysis_ids: list[int]) -> None:
 
 
 def get(db: Session, analysis_id: int) -> Analysis:
-    row = db.get(Analysis, analysis_id)
-    if row is None:
-        raise NotFound(f"no analysis {analysis_id}")
-    return row
+    return fetch(db, Analysis, analysis_id, "analysis")
 
 
 def review(db: Session, analysis: Analysis, user_id: int, decision: str, comment: str) -> Review:

@@ -11,7 +11,7 @@ from sqlalchemy.orm import Session
 
 from app import audit
 from app.analyses import service as analyses
-from app.errors import NotFound
+from app.common import fetch
 from app.identifications.form import IdentificationForm
 from app.identifications.models import Identification
 from app.identifications.schemas import IdentificationDetail, IdentificationOut
@@ -122,10 +122,7 @@ def store(
 
 
 def get(db: Session, identification_id: int) -> Identification:
-    row = db.get(Identification, identification_id)
-    if row is None:
-        raise NotFound(f"no identification {identification_id}")
-    return row
+    return fetch(db, Identification, identification_id, "identification")
 
 
 def revision_numbers(db: Session, revision_ids: list[int]) -> dict[int, int]:

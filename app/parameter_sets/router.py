@@ -4,7 +4,7 @@ from fastapi import APIRouter, Request
 from sqlalchemy import func, select
 
 from app.analyses import service as analyses
-from app.common import Id, LimitQ, OffsetQ, Page, Revision
+from app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
 from app.errors import NotFound
 from app.models import ParameterSet, ParameterSetRevision
 from app.parameter_sets import service
@@ -81,7 +81,5 @@ revisions_router = APIRouter(prefix="/parameter-set-revisions", tags=["parameter
 @revisions_router.get("/{revision_id}", response_model=ParameterRevisionOut)
 def get_parameter_revision_by_id(revision_id: Id, db: DbDep, _: Reader) -> ParameterRevisionOut:
     """A revision by its own id (what an analysis's ``parameter_set_revision_id`` points at)."""
-    rev = db.get(ParameterSetRevision, revision_id)
-    if rev is None:
-        raise NotFound(f"no parameter set revision {revision_id}")
+    rev = fetch(db, ParameterSetRevision, revision_id, "parameter set revision")
     return ParameterRevisionOut.model_validate(rev)

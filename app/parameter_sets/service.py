@@ -8,7 +8,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app import audit
-from app.common import json_sha256
+from app.common import fetch, json_sha256
 from app.errors import NotFound
 from app.models import ParameterSet, ParameterSetRevision
 from app.parameter_sets.schemas import ParameterRevisionOut, ParameterSetOut
@@ -73,10 +73,7 @@ def add_revision(
 
 
 def get(db: Session, parameter_set_id: int) -> ParameterSet:
-    row = db.get(ParameterSet, parameter_set_id)
-    if row is None:
-        raise NotFound(f"no parameter set {parameter_set_id}")
-    return row
+    return fetch(db, ParameterSet, parameter_set_id, "parameter set")
 
 
 def latest_revision(db: Session, parameter_set_id: int) -> ParameterSetRevision:

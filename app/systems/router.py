@@ -3,7 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 from sqlalchemy import func, select
 
-from app.common import Id, LimitQ, OffsetQ, Page, Revision
+from app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
 from app.errors import NotFound
 from app.models import System, SystemRevision
 from app.security import Admin, DbDep, Reader
@@ -58,7 +58,4 @@ revisions_router = APIRouter(prefix="/system-revisions", tags=["systems"])
 @revisions_router.get("/{revision_id}", response_model=SystemRevisionOut)
 def get_system_revision_by_id(revision_id: Id, db: DbDep, _: Reader) -> SystemRevisionOut:
     """A revision by its own id (what an analysis's ``system_revision_id`` points at)."""
-    rev = db.get(SystemRevision, revision_id)
-    if rev is None:
-        raise NotFound(f"no system revision {revision_id}")
-    return SystemRevisionOut.model_validate(rev)
+    return SystemRevisionOut.model_validate(fetch(db, SystemRevision, revision_id, "system revision"))

@@ -6,7 +6,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app import audit
-from app.common import json_sha256
+from app.common import fetch, json_sha256
 from app.errors import NotFound
 from app.models import System, SystemRevision
 from app.systems.schemas import RevisionOut, SystemIn, SystemOut, SystemRevisionOut
@@ -64,10 +64,7 @@ def add_revision(db: Session, row: System, body: SystemIn, user_id: int | None) 
 
 
 def get(db: Session, system_id: int) -> System:
-    row = db.get(System, system_id)
-    if row is None:
-        raise NotFound(f"no system {system_id}")
-    return row
+    return fetch(db, System, system_id, "system")
 
 
 def out(db: Session, row: System) -> SystemOut:

@@ -16,7 +16,8 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app import audit, blobs
-from app.errors import Conflict, NotFound
+from app.common import fetch
+from app.errors import Conflict
 from app.models import Trajectory
 from app.systems.service import latest_revision
 from app.trajectories.prepare import UploadProcesses, prepare
@@ -103,7 +104,4 @@ def upload(
 
 
 def get(db: Session, trajectory_id: int) -> Trajectory:
-    row = db.get(Trajectory, trajectory_id)
-    if row is None:
-        raise NotFound(f"no trajectory {trajectory_id}")
-    return row
+    return fetch(db, Trajectory, trajectory_id, "trajectory")
