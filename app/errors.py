@@ -9,6 +9,7 @@ becomes a 500 without internals (logged with its trace).
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 from fastapi import FastAPI, Request
@@ -52,6 +53,20 @@ class Conflict(AppError):
 
 class Unprocessable(AppError):
     status, title = 422, "Unprocessable content"
+
+
+class TooLarge(AppError):
+    status, title = 413, "Content too large"
+
+
+class TooManyRequests(AppError):
+    """429; ``retry_after_s`` becomes the ``Retry-After`` header (whole seconds, rounded up)."""
+
+    status, title = 429, "Too many requests"
+
+    def __init__(self, detail: str, *, retry_after_s: float) -> None:
+        super().__init__(detail)
+        self.retry_after_s = retry_after_s
 
 
 class ProblemOut(BaseModel):
@@ -105,6 +120,8 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(AppError)
     async def _app_error(_: Request, exc: AppError) -> JSONResponse:
         headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+        if isinstance(exc, TooManyRequests):
+            headers = {"Retry-After": str(max(1, math.ceil(exc.retry_after_s)))}
         return problem(exc.status, exc.title, exc.detail, exc.errors, headers)
 
     @app.exception_handler(InputError)
