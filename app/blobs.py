@@ -56,11 +56,15 @@ def _path(root: Path, key: str) -> Path:
 
 
 def write_file(root: Path, key: str, data: bytes) -> None:
-    """Put ``data`` durably at its place under ``root`` (nothing to do when it is there)."""
+    """Put ``data`` durably at its place under ``root`` (nothing to do when it is there).
+
+    Only the service's user may read them: directories 0700, files 0600 (``mkstemp``'s mode,
+    kept by the rename), whatever the umask."""
     target = _path(root, key)
     if target.exists() and target.stat().st_size == len(data):
         return
-    target.parent.mkdir(parents=True, exist_ok=True)
+    root.mkdir(mode=0o700, parents=True, exist_ok=True)  # mode: only for the last part
+    target.parent.mkdir(mode=0o700, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{key[:8]}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:

@@ -2,28 +2,64 @@
 
 from __future__ import annotations
 
+import logging
+import os
+import stat
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.config import Settings
 from app.errors import NotMigratedError
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+log = logging.getLogger("tipover")
+
+
+def private_dir(path: Path) -> None:
+    """Create ``path`` (and its parents) with mode 0700; an existing directory that others may
+    read or enter is made 0700, with a warning (it held the data of a version before this)."""
+    path.mkdir(mode=0o700, parents=True, exist_ok=True)
+    mode = stat.S_IMODE(path.stat().st_mode)
+    if mode & 0o077:
+        os.chmod(path, 0o700)
+        log.warning(
+            "data directory %s was accessible to other users (mode %s): made it 0700", path, oct(mode)
+        )
+
+
+def _private_sqlite(settings: Settings) -> None:
+    """The data directory 0700 and the SQLite file with its -wal/-shm 0600, before SQLite opens
+    it: SQLite creates the file with mode 0644 less the umask and gives -wal/-shm the file's
+    mode, so a missing file is created empty (a valid empty database) with 0600 first."""
+    private_dir(settings.data_dir)
+    database = make_url(settings.sqlalchemy_url).database
+    if not database or database == ":memory:" or database.startswith("file:"):
+        return
+    path = Path(database)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    os.close(os.open(path, os.O_CREAT | os.O_WRONLY, 0o600))
+    for p in (path, path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")):
+        try:
+            if stat.S_IMODE(p.stat().st_mode) & 0o077:
+                os.chmod(p, 0o600)
+        except FileNotFoundError:
+            pass
 
 
 def make_engine(settings: Settings, *, autocheckpoint: bool = True) -> Engine:
-    """SQLite gets WAL, foreign keys and a busy timeout (several worker processes write).
+    """SQLite gets WAL, foreign keys and a busy timeout (several worker processes write), and a
+    data directory and database file only its user can read (:func:`_private_sqlite`).
 
     ``autocheckpoint=False``: commits never copy the write-ahead log back into the database
     file themselves (with megabyte blobs nearly every commit did, inside the request: 11 ms
     against 4 ms for a 3.7 MB insert); the process that asks for this must run
     :func:`checkpoint` periodically (``tipover serve`` does, from its maintenance thread)."""
     if settings.is_sqlite:
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        _private_sqlite(settings)
         # connections to a local file are cheap: keep one for every thread that may hold one
         # (anyio's 40 request threads + uploads + maintenance), so none is opened per request
         engine = create_engine(
@@ -61,7 +97,7 @@ def upgrade(settings: Settings, revision: str = "head") -> None:
     from alembic import command
 
     if settings.is_sqlite:
-        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        _private_sqlite(settings)
     command.upgrade(alembic_config(settings.sqlalchemy_url), revision)
 
 

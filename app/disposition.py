@@ -4,7 +4,10 @@ A stored name can hold any Unicode (and, before uploads refused them, control ch
 quotes): the plain ``filename`` parameter is an ASCII fallback with every unsafe character
 replaced by ``_``, and ``filename*=UTF-8''…`` carries the exact name percent-encoded, which
 every current browser prefers.  The header value is therefore always Latin-1 encodable, has no
-CR/LF/NUL and no unbalanced quote.
+CR/LF/NUL and no unbalanced quote.  Where ``filename`` says the name exactly, it is the only
+parameter (RFC 6266 appendix D: ``filename*`` only where it is needed).
+
+:func:`control_character` is the check uploads apply to the names they store.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import re
 import unicodedata
 from urllib.parse import quote
 
-_UNSAFE_ASCII = re.compile(r'[^A-Za-z0-9!#$&+\-.^_`|~ ()\[\]{},;=@]')
+_UNSAFE_ASCII = re.compile(r"[^A-Za-z0-9!#$&+\-.^_`|~ ()\[\]{},;=@]")
 
 
 def content_disposition(filename: str, *, disposition: str = "attachment") -> str:
@@ -24,5 +27,17 @@ def content_disposition(filename: str, *, disposition: str = "attachment") -> st
     ascii_name = _UNSAFE_ASCII.sub("_", ascii_name).strip()
     if not ascii_name.split(".")[0].strip("_ "):  # nothing left of the stem (e.g. all CJK)
         ascii_name = "download" + ascii_name.lstrip("_ ")
+    if ascii_name == filename:
+        return f'{disposition}; filename="{ascii_name}"'
     encoded = quote(cleaned, safe="")
     return f"{disposition}; filename=\"{ascii_name}\"; filename*=UTF-8''{encoded}"
+
+
+def control_character(name: str) -> str | None:
+    """The first control character of ``name`` (Unicode category C: CR, LF, NUL, tab, escape,
+    bidirectional overrides, unassigned code points …) as ``"U+000A at position 3"``
+    (1-based), or None when there is none."""
+    for i, ch in enumerate(name, start=1):
+        if unicodedata.category(ch)[0] == "C":
+            return f"U+{ord(ch):04X} at position {i}"
+    return None

@@ -3,9 +3,10 @@ and validated at the boundary: every problem is a 422 naming the field.
 
 Files: ``offset`` (one CSV ``t,fx,fy,fz,mx,my,mz``) and ``logs`` (one or more CSV
 ``t,q1..qn,fx,fy,fz,mx,my,mz``, the field repeated; the first identifies, the others
-cross-validate).  Text fields: ``parameter_set_id``, ``model`` (ext|full|auto), ``period_s`` (s),
-``cutoff_hz`` (Hz), ``physical`` (true/false), ``comment``, ``reanalyze_trajectory_ids``
-(comma-separated).  An empty text field counts as not given (HTML forms send them).
+cross-validate; a file name with a control character is refused).  Text fields:
+``parameter_set_id``, ``model`` (ext|full|auto), ``period_s`` (s), ``cutoff_hz`` (Hz),
+``physical`` (true/false), ``comment``, ``reanalyze_trajectory_ids`` (comma-separated).
+An empty text field counts as not given (HTML forms send them).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from python_multipart.exceptions import FormParserError
 from python_multipart.multipart import Field, File, FormParser, parse_options_header
 
 from app.common import DB_INT_MAX
+from app.disposition import control_character
 from app.errors import Unprocessable
 
 MODELS = ("auto", "ext", "full")
@@ -116,6 +118,12 @@ def _parse(body: bytes, content_type: str) -> tuple[dict[str, list[str]], dict[s
             raise _bad(name, "expected a text field, got a file")
         f.file_object.seek(0)
         label = (f.file_name or b"").decode("utf-8", "replace") or f"{name}.csv"
+        if (where := control_character(label)) is not None:
+            raise _bad(
+                name,
+                f"the file name {label[:60]!r} contains a control character ({where}); "
+                "rename the file without CR, LF, NUL, tabs and other control characters",
+            )
         files.setdefault(name, []).append(Upload(label, f.file_object.read()))
 
     # the body is bounded by the request size limit: keep every file in memory

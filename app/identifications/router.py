@@ -8,11 +8,13 @@ import time
 from typing import Annotated
 
 import anyio
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import Query, Request, Response
 from sqlalchemy import func, select
 
 from app.analyses import service as analyses
 from app.common import Id, LimitQ, OffsetQ, Page
+from app.disposition import content_disposition
+from app.gate import api_router
 from app.identifications import service
 from app.identifications.compute import identify_in_worker
 from app.identifications.form import FILE_FIELDS, MODELS, TEXT_FIELDS, parse_form
@@ -22,7 +24,7 @@ from app.models import ParameterSetRevision
 from app.security import Admin, DbDep, Reader
 
 log = logging.getLogger("tipover")
-router = APIRouter(prefix="/identifications", tags=["identifications"])
+router = api_router(prefix="/identifications", tags=["identifications"])
 
 _TEXT = {name: {"type": "string"} for name in TEXT_FIELDS}
 UPLOAD_BODY = {
@@ -125,5 +127,5 @@ def get_report(
     row = service.get(db, identification_id)
     headers = {"Content-Security-Policy": REPORT_CSP}
     if download:
-        headers["Content-Disposition"] = f'attachment; filename="identification-{row.id}.html"'
+        headers["Content-Disposition"] = content_disposition(f"identification-{row.id}.html")
     return Response(row.report_html, media_type="text/html; charset=utf-8", headers=headers)

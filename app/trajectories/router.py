@@ -3,13 +3,15 @@ from __future__ import annotations
 from typing import Annotated
 
 import anyio
-from fastapi import APIRouter, Header, Request, Response
+from fastapi import Header, Request, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app import blobs
 from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
+from app.disposition import content_disposition
 from app.errors import Unprocessable
+from app.gate import api_router
 from app.models import Trajectory
 from app.security import DbDep, Principal, Reader, Runner
 from app.systems.service import default_system_id
@@ -17,7 +19,7 @@ from app.trajectories import service
 from app.trajectories.multipart import parse_multipart
 from app.trajectories.schemas import TrajectoryOut
 
-router = APIRouter(prefix="/trajectories", tags=["trajectories"])
+router = api_router(prefix="/trajectories", tags=["trajectories"])
 
 # Uploads are handled this many at a time, from the first body byte to the stored row; the
 # others wait with their bodies unread (TCP flow control holds them in the clients' buffers).
@@ -65,7 +67,10 @@ async def upload_trajectory(
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
 ) -> TrajectoryOut:
     """Upload a trajectory: multipart field ``file`` (CSV or JSON), or the file as the body
-    (``application/json`` for ROS 2 JointTrajectory, ``text/csv``)."""
+    (``application/json`` for ROS 2 JointTrajectory, ``text/csv``).  The name (``name``, else
+    the multipart field ``name``, else the file's name) may not hold control characters."""
+    if name is not None:
+        service.check_name(name, "name")  # before the body is read
     async with _RECEIVING:
         row, created = await _receive_and_store(request, who, db, system_id, name, idempotency_key)
     if not created:
@@ -109,8 +114,10 @@ async def _receive_and_store(
                     errors=[{"field": "file", "message": "missing"}],
                 )
             data, upload_type = file.data, file.content_type
-            upload_name = name or (parts["name"].data.decode("utf-8", "replace") if "name" in parts else "")
-            upload_name = upload_name or file.filename or "upload"
+            field_name = parts["name"].data.decode("utf-8", "replace") if "name" in parts else ""
+            service.check_name(field_name, "name")
+            service.check_name(file.filename, "file")
+            upload_name = name or field_name or file.filename or "upload"
         sid = system_id if system_id is not None else default_system_id(db)
         row, created = service.upload(
             db,
@@ -168,10 +175,11 @@ def get_trajectory(trajectory_id: Id, db: DbDep, _: Reader) -> TrajectoryOut:
     responses={200: {"content": {"application/octet-stream": {}}}},
 )
 def download_original(trajectory_id: Id, db: DbDep, _: Reader) -> Response:
-    """The uploaded bytes, unchanged (check them against ``sha256``)."""
+    """The uploaded bytes, unchanged (check them against ``sha256``), as an attachment under
+    the trajectory's name (RFC 6266: an ASCII ``filename``, the exact name in ``filename*``)."""
     row = service.get(db, trajectory_id)
     return Response(
         blobs.get(db, row.original_key),
         media_type=row.content_type or "application/octet-stream",
-        headers={"Content-Disposition": f'attachment; filename="{row.name}"'},
+        headers={"Content-Disposition": content_disposition(row.name)},
     )

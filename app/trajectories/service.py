@@ -17,10 +17,32 @@ from sqlalchemy.orm import Session
 
 from app import audit, blobs
 from app.common import fetch
-from app.errors import Conflict
+from app.disposition import control_character
+from app.errors import Conflict, Unprocessable
 from app.models import Trajectory
 from app.systems.service import latest_revision
 from app.trajectories.prepare import UploadProcesses, prepare
+
+MAX_NAME = 300
+"""Characters of a trajectory's name (the column's size)."""
+
+
+def check_name(name: str, field: str) -> str:
+    """``name`` when it can be stored and downloaded under its own name; else a 422 naming
+    ``field`` (``name``: the query parameter or the multipart field; ``file``: the file part's
+    filename).  Control characters (CR, LF, NUL, tabs, bidirectional overrides …) are refused:
+    they broke the download header and can disguise a name."""
+    shown = name if len(name) <= 60 else name[:57] + "..."
+    if (where := control_character(name)) is not None:
+        message = (
+            f"the name {shown!r} contains a control character ({where}); "
+            "remove CR, LF, NUL, tabs and other control characters from it"
+        )
+        raise Unprocessable(f"{field}: {message}", errors=[{"field": field, "message": message}])
+    if len(name) > MAX_NAME:
+        message = f"the name has {len(name)} characters, at most {MAX_NAME} are allowed; shorten it"
+        raise Unprocessable(f"{field}: {message}", errors=[{"field": field, "message": message}])
+    return name
 
 
 def _fmt(name: str, content_type: str) -> str | None:
