@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from core.cli import nominal_arg, run_guarded
+from core.cli import TRAJECTORY_SUFFIXES, check_suffix, nominal_arg, run_guarded
 
 RETIME_GUARD = 1e-9
 """The retimed file is played (1 + RETIME_GUARD) s* slower: exactly at s* the margin is zero
@@ -79,7 +79,7 @@ def _read_motion(path: str, system: Any) -> tuple[Any, dict[str, Any] | None]:
     from core.trajectory import read_trajectory
 
     if Path(path).suffix.lower() == ".json":
-        data = read_json(path, Path(path).name)
+        data = read_json(path, Path(path).name, "motion program / trajectory file")
         if is_program(data):
             sp = sample_program(system, data, source=Path(path).name)
             return sp.trajectory, {"segments": sp.segments, "events": sp.events}
@@ -91,7 +91,10 @@ def advise_command(args: argparse.Namespace) -> int:
     from core.advisor import retime, write_trajectory
     from core.parameters import load_parameters
     from core.system import load_system
+    from core.timeline_io import TIMELINE_SUFFIXES
 
+    check_suffix(args.trajectory, "TRAJECTORY", TRAJECTORY_SUFFIXES)
+    check_suffix(args.out_retimed, "--out-retimed", TIMELINE_SUFFIXES)
     system = load_system(args.system)
     params = load_parameters(args.params, system)
     traj, program = _read_motion(args.trajectory, system)

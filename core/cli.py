@@ -19,8 +19,26 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 EXIT_INPUT = 2
+TRAJECTORY_SUFFIXES = (".csv", ".json")
+"""What ``TRAJECTORY`` may end with (any case): the format comes from it."""
+
+
+def check_suffix(path: str | None, option: str, accepted: Sequence[str]) -> None:
+    """Refuse a file given to ``option`` (``--out``, ``TRAJECTORY``) whose name does not end in
+    one of ``accepted`` (any case), with an :class:`~core.errors.InputError` naming the option
+    and the suffixes it accepts.  Commands call it before any work, so a mistyped output name
+    costs nothing and never silently gets another format."""
+    from core.errors import InputError
+
+    if path is None:
+        return
+    suffix = Path(path).suffix
+    if suffix.lower() not in accepted:
+        what = f"unknown file name suffix {suffix!r}" if suffix else "no file name suffix"
+        raise InputError(f"{what} for {option}", source=path, hint=f"{option} accepts {', '.join(accepted)}")
 
 
 def nominal_arg(text: str) -> str | float:
@@ -55,8 +73,8 @@ def add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore
         help="a payload held at the flange: kg, COM in the flange frame (m), grasp and release "
         "time (s; no release: held to the end); repeatable",
     )
-    a.add_argument("--out", help="timeline file (.csv, or .parquet)")
-    a.add_argument("--summary", help="summary JSON file (default: print to stdout)")
+    a.add_argument("--out", help="timeline file (.csv or .parquet)")
+    a.add_argument("--summary", help="summary JSON file, .json (default: print to stdout)")
     a.set_defaults(run=analyze_command)
 
 
@@ -73,9 +91,12 @@ def analyze_command(args: argparse.Namespace) -> int:
     from core.parameters import load_parameters
     from core.payload import parse_payload_option
     from core.system import load_system
-    from core.timeline_io import write_summary, write_timeline
+    from core.timeline_io import TIMELINE_SUFFIXES, write_summary, write_timeline
     from core.trajectory import read_trajectory
 
+    check_suffix(args.trajectory, "TRAJECTORY", TRAJECTORY_SUFFIXES)
+    check_suffix(args.out, "--out", TIMELINE_SUFFIXES)
+    check_suffix(args.summary, "--summary", (".json",))
     system = load_system(args.system)
     params = load_parameters(args.params, system)
     payloads = tuple(parse_payload_option(text) for text in args.payload)

@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from core.cli import run_guarded
+from core.cli import check_suffix, run_guarded
 
 
 def _positive(text: str) -> float:
@@ -78,13 +78,15 @@ def identify_command(args: argparse.Namespace) -> int:
     from core.parameters import load_parameters
     from core.system import load_system, read_json
 
+    check_suffix(args.out, "--out", (".json",))
+    check_suffix(args.report, "--report", (".html", ".htm"))
+    check_suffix(args.report_json, "--report-json", (".json",))
     system = load_system(args.system)
     prior = load_parameters(args.params, system)
-    sensor = (
-        sensor_from_dict(read_json(args.sensor, Path(args.sensor).name), Path(args.sensor).name)
-        if args.sensor
-        else SensorSpec()
-    )
+    sensor = SensorSpec()
+    if args.sensor:
+        label = Path(args.sensor).name
+        sensor = sensor_from_dict(read_json(args.sensor, label, "sensor file"), label)
     offset = read_offset(args.offset)
     logs = [read_log(p, system.n_joints) for p in args.logs]
     options = IdentifyOptions(

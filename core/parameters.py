@@ -275,7 +275,7 @@ def load_parameters(
         data = _builtin_reference()
     else:
         source = os.fspath(src) if isinstance(src, str | os.PathLike) else "parameters"
-        data = read_json(src, source)
+        data = read_json(src, source, "parameter file")
     return parameters_from_dict(data, system, source=source)
 
 

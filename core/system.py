@@ -35,6 +35,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from core.errors import InputError
+from core.jsonfile import load_json, parse_json
 
 F3 = tuple[float, float, float]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -308,26 +309,16 @@ def pydantic_to_input_error(err: ValidationError, source: str) -> InputError:
     return InputError(f"{msg}{extra}", source=source, field=path or None)
 
 
-def read_json(src: str | os.PathLike[str] | bytes | dict[str, Any], source: str) -> dict[str, Any]:
-    """Parse JSON from a path, bytes or an already-parsed dict; errors as InputError."""
+def read_json(
+    src: str | os.PathLike[str] | bytes | dict[str, Any], source: str, what: str = "JSON file"
+) -> dict[str, Any]:
+    """Parse JSON from a path, bytes or an already-parsed dict; errors as InputError naming
+    ``source`` (and line and column: :mod:`core.jsonfile`); ``what`` says what the file is for."""
     if isinstance(src, dict):
         return src
-    try:
-        text = src.decode("utf-8") if isinstance(src, bytes) else open(src, encoding="utf-8").read()
-    except FileNotFoundError as e:
-        raise InputError("file not found", source=source) from e
-    except UnicodeDecodeError as e:
-        raise InputError(f"not UTF-8 text (byte {e.start})", source=source) from e
-    except OSError as e:
-        raise InputError(f"cannot read file: {e.strerror}", source=source) from e
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise InputError(
-            f"invalid JSON: {e.msg}", source=source, row=e.lineno, column=f"char {e.colno}"
-        ) from e
+    data = parse_json(src, source) if isinstance(src, bytes) else load_json(src, what, source)
     if not isinstance(data, dict):
-        raise InputError("expected a JSON object at the top level", source=source)
+        raise InputError(f"expected a JSON object at the top level of the {what}", source=source)
     return data
 
 
@@ -338,7 +329,7 @@ def load_system(src: str | os.PathLike[str] | bytes | dict[str, Any] | None = No
         source = f"built-in {BUILTIN_SYSTEM}"
     else:
         source = os.fspath(src) if isinstance(src, str | os.PathLike) else "system"
-        data = read_json(src, source)
+        data = read_json(src, source, "system file")
     try:
         spec = SystemSpec.model_validate(data)
     except ValidationError as e:

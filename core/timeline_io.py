@@ -15,6 +15,11 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from core.errors import InputError
+
+TIMELINE_SUFFIXES = (".csv", ".parquet")
+"""The file name suffixes :func:`write_timeline` knows (any case)."""
+
 UNITS = {
     "t": "s",
     "fx": "N",
@@ -57,11 +62,18 @@ def timeline_table(columns: dict[str, np.ndarray]) -> pa.Table:
 
 
 def write_timeline(path: str | os.PathLike[str], columns: dict[str, np.ndarray]) -> None:
-    """Write to ``path``: Parquet when it ends ``.parquet``, else CSV with a header line.
+    """Write to ``path``: Parquet when it ends ``.parquet``, CSV with a header line when it
+    ends ``.csv``; any other suffix is an :class:`InputError` (nothing is written).
 
     Written to a temporary name first and renamed, so a crash never leaves half a file.
     """
     path = Path(path)
+    if path.suffix.lower() not in TIMELINE_SUFFIXES:
+        raise InputError(
+            f"cannot tell the timeline format from the file name suffix {path.suffix!r}",
+            source=os.fspath(path),
+            hint="name the file .csv or .parquet",
+        )
     tmp = path.with_name(path.name + ".part")
     table = timeline_table(columns)
     if path.suffix.lower() == ".parquet":

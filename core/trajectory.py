@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 import re
 from collections.abc import Callable, Iterator, Sequence
@@ -33,6 +32,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from core import payload as payload_io
 from core import platform_motion
 from core.errors import InputError
+from core.jsonfile import parse_json
 from core.payload import Payload
 from core.platform_motion import PlatformPath
 
@@ -906,21 +906,7 @@ def _no_rows_error(source: str, header_line: int) -> InputError:
 def _read_json(
     data: bytes, *, n_joints: int, names: tuple[str, ...] | None, source: str, platform_joint: str | None
 ) -> _Samples:
-    try:
-        doc = json.loads(data.decode("utf-8-sig"))
-    except UnicodeDecodeError as err:
-        raise InputError(
-            f"not valid UTF-8 (byte 0x{data[err.start]:02x})",
-            source=source,
-            row=data.count(b"\n", 0, err.start) + 1,
-            hint="save the file as UTF-8",
-        ) from None
-    except json.JSONDecodeError as err:
-        raise InputError(
-            f"invalid JSON: {err.msg} at column {err.colno}", source=source, row=err.lineno
-        ) from None
-    except RecursionError:
-        raise InputError("invalid JSON: nested too deeply", source=source) from None
+    doc = parse_json(data, source)  # bad UTF-8 / syntax / nesting / digits: InputError
 
     def error(message: str, field: str, hint: str | None = None) -> InputError:
         return InputError(message, source=source, field=field, hint=hint)
