@@ -35,6 +35,10 @@ class AppError(Exception):
         self.errors = errors or []
 
 
+class BadRequest(AppError):
+    status, title = 400, "Bad request"
+
+
 class NotAuthenticated(AppError):
     status, title = 401, "Not authenticated"
 

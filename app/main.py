@@ -12,6 +12,7 @@ from app.analyses.waiting import Waiters
 from app.config import Settings
 from app.db import Database, check_migrated
 from app.errors import PROBLEM_RESPONSES, install_handlers, problem
+from app.headers import SecurityHeaders
 from app.identifications.router import router as identifications_router
 from app.parameter_sets.router import revisions_router as parameter_revisions_router
 from app.parameter_sets.router import router as parameter_sets_router
@@ -161,4 +162,5 @@ def create_app(
     mount_dashboard(app, static_dir(settings.static_dir))
 
     app.add_middleware(BodyLimit, limit=settings.max_upload_bytes)
+    app.add_middleware(SecurityHeaders)  # outermost: also on the 413s and 500s
     return app

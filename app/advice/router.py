@@ -5,13 +5,13 @@ from __future__ import annotations
 from typing import Any
 
 import anyio
-from fastapi import APIRouter
 
 from app.advice import service
 from app.advice.schemas import AdviceIn
+from app.gate import api_router
 from app.security import Adviser, DbDep
 
-router = APIRouter(prefix="/advice", tags=["advice"])
+router = api_router(prefix="/advice", tags=["advice"])
 
 
 def compute(inputs: service.Inputs, body: AdviceIn) -> dict[str, Any]:

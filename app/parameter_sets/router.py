@@ -1,11 +1,12 @@
 from __future__ import annotations
 
-from fastapi import APIRouter, Request
+from fastapi import Request
 from sqlalchemy import func, select
 
 from app.analyses import service as analyses
 from app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
 from app.errors import NotFound
+from app.gate import api_router
 from app.models import ParameterSet, ParameterSetRevision
 from app.parameter_sets import service
 from app.parameter_sets.schemas import (
@@ -17,7 +18,7 @@ from app.parameter_sets.schemas import (
 from app.security import Admin, DbDep, Reader
 from app.systems.service import default_system_id
 
-router = APIRouter(prefix="/parameter-sets", tags=["parameter sets"])
+router = api_router(prefix="/parameter-sets", tags=["parameter sets"])
 
 
 @router.get("", response_model=Page[ParameterSetOut])
@@ -75,7 +76,7 @@ def get_parameter_revision(
     return ParameterRevisionOut.model_validate(rev)
 
 
-revisions_router = APIRouter(prefix="/parameter-set-revisions", tags=["parameter sets"])
+revisions_router = api_router(prefix="/parameter-set-revisions", tags=["parameter sets"])
 
 
 @revisions_router.get("/{revision_id}", response_model=ParameterRevisionOut)

@@ -5,14 +5,14 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from fastapi import APIRouter
 from sqlalchemy import func, select
 
 from app.common import Id, LimitQ, OffsetQ, Out, Page
+from app.gate import api_router
 from app.models import Analysis, Review, Trajectory, User
 from app.security import DbDep, Reader
 
-router = APIRouter(prefix="/reviews", tags=["reviews"])
+router = api_router(prefix="/reviews", tags=["reviews"])
 
 
 class ReviewHistoryOut(Out):

@@ -1,16 +1,16 @@
 from __future__ import annotations
 
-from fastapi import APIRouter
 from sqlalchemy import func, select
 
 from app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
 from app.errors import NotFound
+from app.gate import api_router
 from app.models import System, SystemRevision
 from app.security import Admin, DbDep, Reader
 from app.systems import service
 from app.systems.schemas import SystemIn, SystemOut, SystemRevisionOut
 
-router = APIRouter(prefix="/systems", tags=["systems"])
+router = api_router(prefix="/systems", tags=["systems"])
 
 
 @router.get("", response_model=Page[SystemOut])
@@ -52,7 +52,7 @@ def get_system_revision(system_id: Id, revision: Revision, db: DbDep, _: Reader)
     return SystemRevisionOut.model_validate(rev)
 
 
-revisions_router = APIRouter(prefix="/system-revisions", tags=["systems"])
+revisions_router = api_router(prefix="/system-revisions", tags=["systems"])
 
 
 @revisions_router.get("/{revision_id}", response_model=SystemRevisionOut)

@@ -7,14 +7,17 @@ that shell, so a bookmarked or reloaded URL works.  Nothing here is fetched from
 
 from __future__ import annotations
 
-from functools import cache
+import re
 from pathlib import Path
 
-from fastapi import APIRouter, FastAPI
+from fastapi import APIRouter, FastAPI, Request, Response
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
+from starlette.datastructures import QueryParams
 
+from app.errors import BadRequest
 from app.security import Reader
+from app.web import viser_client
 
 REPO_STATIC = Path(__file__).resolve().parents[2] / "static"  # a checkout (editable install)
 PAGES = (
@@ -50,11 +53,27 @@ def missing_assets(static: Path) -> list[str]:
     return [str(p) for p in need if not p.is_file()]
 
 
-@cache
-def _viser_client() -> bytes:
-    import viser
+# what /viser/ plays: a stored recording of ours, nothing else (no ?websocket=, no other URL)
+PLAYBACK_PATH = re.compile(r"/api/v1/analyses/[1-9][0-9]{0,17}/scene\.viser")
+VISER_PARAMS = {"playbackPath", "darkMode"}
 
-    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+
+def check_viser_query(query: QueryParams) -> str:
+    """The ``playbackPath`` of a ``/viser/`` request, or a 400 saying what is not allowed."""
+    unknown = sorted(set(query) - VISER_PARAMS)
+    if unknown:
+        raise BadRequest(
+            f"/viser/ plays stored recordings only; parameter(s) {', '.join(unknown)} are not accepted "
+            "(a 'websocket' would connect the page to another server)",
+            errors=[{"field": f"query.{k}", "message": "not accepted"} for k in unknown],
+        )
+    path = query.get("playbackPath", "")
+    if len(query.getlist("playbackPath")) != 1 or not PLAYBACK_PATH.fullmatch(path):
+        raise BadRequest(
+            "give playbackPath=/api/v1/analyses/{id}/scene.viser (the analysis's stored recording)",
+            errors=[{"field": "query.playbackPath", "message": "must be /api/v1/analyses/{id}/scene.viser"}],
+        )
+    return path
 
 
 def mount_dashboard(app: FastAPI, static: Path) -> None:
@@ -67,9 +86,20 @@ def mount_dashboard(app: FastAPI, static: Path) -> None:
         pages.add_api_route(path, shell, methods=["GET"])
 
     @pages.get("/viser/")
-    def viser_client(_: Reader) -> HTMLResponse:
-        """viser's bundled client (plays ``?playbackPath=`` recordings), behind the login."""
-        return HTMLResponse(_viser_client(), headers={"Cache-Control": "private, max-age=3600"})
+    def viser_page(request: Request, _: Reader) -> HTMLResponse:
+        """viser's bundled client playing one stored recording (``?playbackPath=``), behind the
+        login, under its own Content-Security-Policy (app/web/viser_client.py)."""
+        check_viser_query(request.query_params)
+        page, _loader = viser_client.client()
+        headers = {"Cache-Control": "private, max-age=3600", "Content-Security-Policy": viser_client.POLICY}
+        return HTMLResponse(page, headers=headers)
+
+    @pages.get(viser_client.LOADER_PATH)
+    def viser_loader(_: Reader) -> Response:
+        """The viser client's loader, moved out of its page so no inline script is needed."""
+        _page, loader = viser_client.client()
+        cache = {"Cache-Control": "private, max-age=3600"}
+        return Response(loader, media_type="text/javascript", headers=cache)
 
     app.include_router(pages)
     for name, path in vendor(static).items():

@@ -1,0 +1,115 @@
+"""JSON request bodies checked before anything parses them for real, with errors that say where.
+
+Python's ``json`` module answers a hostile document with a ``RecursionError`` (deep nesting),
+a ``ValueError`` about ``sys.set_int_max_str_digits`` (a 5000-digit integer) or a bare
+``JSONDecodeError``; FastAPI turns the first two into a generic 400 that names nothing.
+:func:`check_json` refuses each with a 422 whose detail and ``errors`` entry name the problem,
+its line, column and byte offset, and how to fix it.  It runs in a worker thread (the gate,
+``app/gate.py``), never on the event loop, and only on bodies within the route's size limit.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from typing import Any
+
+import numpy as np
+
+from app.errors import Unprocessable
+
+MAX_DEPTH = 64
+"""Deepest nesting of arrays and objects accepted (system documents nest about 6 deep)."""
+MAX_INT_DIGITS = 100
+"""Longest integer literal accepted, in digits (ids and counts have a handful)."""
+
+_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_LONG_INT = re.compile(rb"(?<![\w.+-])-?\d{%d,}(?![\w.])" % (MAX_INT_DIGITS + 1))
+
+
+class _TooManyDigits(ValueError):
+    pass
+
+
+def _where(body: bytes, pos: int) -> tuple[int, int]:
+    """1-based (line, column) of byte offset ``pos``."""
+    line = body.count(b"\n", 0, pos) + 1
+    column = pos - (body.rfind(b"\n", 0, pos) + 1) + 1
+    return line, column
+
+
+def _refuse(body: bytes, pos: int, problem: str, hint: str) -> Unprocessable:
+    line, column = _where(body, pos)
+    detail = f"request body is not acceptable JSON: {problem} at line {line}, column {column}; {hint}"
+    entry = {"field": "body", "line": line, "column": column, "offset": pos, "message": problem, "hint": hint}
+    return Unprocessable(detail, errors=[entry])
+
+
+def _masked(body: bytes) -> bytes:
+    """``body`` with the contents of every string literal replaced by ``x`` (same length), so
+    brackets and digits inside strings are not counted."""
+    return _STRING.sub(lambda m: b'"' + b"x" * (len(m.group()) - 2) + b'"', body)
+
+
+def _too_deep(masked: bytes) -> int | None:
+    """Byte offset of the first bracket nested deeper than :data:`MAX_DEPTH`, else None."""
+    if not masked:
+        return None
+    a = np.frombuffer(masked, dtype=np.uint8)
+    step = ((a == ord("[")) | (a == ord("{"))).astype(np.int32)
+    step -= ((a == ord("]")) | (a == ord("}"))).astype(np.int32)
+    over = np.cumsum(step) > MAX_DEPTH
+    at = int(np.argmax(over))
+    return at if over[at] else None
+
+
+def _reject_constant(name: str) -> None:
+    raise ValueError(name)
+
+
+def _parse_int(literal: str) -> int:
+    if len(literal.lstrip("-")) > MAX_INT_DIGITS:
+        raise _TooManyDigits(literal)
+    return int(literal)
+
+
+def check_json(body: bytes) -> Any:
+    """The parsed document, or :class:`~app.errors.Unprocessable` naming what is wrong where:
+    not UTF-8, nesting deeper than :data:`MAX_DEPTH`, an integer of more than
+    :data:`MAX_INT_DIGITS` digits, ``NaN``/``Infinity`` (not JSON), or a syntax error."""
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError as e:
+        hint = "send the document encoded as UTF-8"
+        raise _refuse(body, e.start, "a byte that is not UTF-8", hint) from None
+    masked = _masked(body)
+    at = _too_deep(masked)
+    if at is not None:
+        raise _refuse(
+            body,
+            at,
+            f"arrays/objects nested more than {MAX_DEPTH} levels deep",
+            "flatten the document; no field of this API nests that deep",
+        )
+    try:
+        return json.loads(text, parse_int=_parse_int, parse_constant=_reject_constant)
+    except _TooManyDigits:
+        m = _LONG_INT.search(masked)
+        raise _refuse(
+            body,
+            m.start() if m else 0,
+            f"an integer with more than {MAX_INT_DIGITS} digits",
+            "send numbers that fit a 64-bit float or integer",
+        ) from None
+    except json.JSONDecodeError as e:
+        pos = len(text[: e.pos].encode("utf-8"))
+        raise _refuse(body, pos, e.msg, "fix the JSON syntax there") from None
+    except ValueError as e:  # NaN, Infinity, -Infinity (what _reject_constant raised)
+        token = str(e)
+        m = re.search(rb"(?<![\w\"])-?" + re.escape(token.lstrip("-").encode()) + rb"(?![\w])", masked)
+        raise _refuse(
+            body,
+            m.start() if m else 0,
+            f"{token} is not a JSON number",
+            "send a finite number, or null where the field allows it",
+        ) from None
