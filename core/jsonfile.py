@@ -5,7 +5,7 @@ Python's ``json`` answers a hostile document with a ``RecursionError`` (deep nes
 ``ValueError`` that names ``sys.set_int_max_str_digits`` (an integer of more than 4300 digits)
 or a ``JSONDecodeError``.  :func:`parse_json` turns each into an :class:`InputError` with the
 line, the column and how to fix it: nesting is measured before parsing, without recursion
-(brackets outside strings, counted with numpy in chunks), and refused deeper than
+(brackets outside strings, counted in C-speed passes), and refused deeper than
 :data:`MAX_DEPTH` levels; the long integer is located after the parser refused it.
 """
 
@@ -46,26 +46,46 @@ def _masked(data: bytes) -> bytes:
     return _STRING.sub(lambda m: b'"' + b"x" * (len(m.group()) - 2) + b'"', data)
 
 
+_STRUCTURE = b'[]{}"'
+_NOT_STRUCTURE = bytes(b for b in range(256) if b not in _STRUCTURE)
+
+
 def too_deep(data: bytes, limit: int = MAX_DEPTH) -> int | None:
     """Byte offset of the first ``[`` or ``{`` nested deeper than ``limit`` levels (outside
-    strings), else None.  Never recurses; linear time, memory bounded by the chunk size."""
+    strings), else None.  Never recurses; linear time in C-speed passes: escapes that could hide
+    a quote are neutralised (``\\\\`` then ``\\"``, left to right as JSON reads them), every byte
+    but brackets and quotes is dropped, and the levels are summed with numpy in chunks."""
     if data.count(b"[") + data.count(b"{") <= limit:
         return None
-    if b"\\" in data:  # an escaped quote would flip the string parity below
-        data = _masked(data)
-    a = np.frombuffer(data, dtype=np.uint8)
+    if b"\\" in data:
+        data = data.replace(b"\\\\", b"__").replace(b'\\"', b"__")
+    tokens = np.frombuffer(data.translate(None, _NOT_STRUCTURE), dtype=np.uint8)
     depth, inside = 0, 0
-    for start in range(0, a.size, _CHUNK):
-        c = a[start : start + _CHUNK]
+    for start in range(0, tokens.size, _CHUNK):
+        c = tokens[start : start + _CHUNK]
         quotes = np.cumsum(c == ord('"'), dtype=np.int32) + inside
         step = (c == ord("[")).astype(np.int32) + (c == ord("{")) - (c == ord("]")) - (c == ord("}"))
         step[(quotes & 1).astype(bool)] = 0  # inside a string (from its opening quote on)
         levels = np.cumsum(step, dtype=np.int64) + depth
         over = np.flatnonzero(levels > limit)
         if over.size:
-            return start + int(over[0])
+            return _nth_structure_byte(data, start + int(over[0]))
         depth, inside = int(levels[-1]), int(quotes[-1]) & 1
     return None
+
+
+def _nth_structure_byte(data: bytes, n: int) -> int:
+    """Byte offset of the ``n``-th (0-based) bracket or quote of ``data``."""
+    seen = 0
+    for start in range(0, len(data), _CHUNK):
+        chunk = data[start : start + _CHUNK]
+        count = len(chunk.translate(None, _NOT_STRUCTURE))
+        if seen + count > n:
+            a = np.frombuffer(chunk, dtype=np.uint8)
+            hits = np.flatnonzero(np.isin(a, np.frombuffer(_STRUCTURE, dtype=np.uint8)))
+            return start + int(hits[n - seen])
+        seen += count
+    return len(data)
 
 
 def _long_integer(data: bytes, digits: int) -> int:

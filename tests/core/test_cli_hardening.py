@@ -5,6 +5,7 @@ where; never a traceback (security issue 12, items 7 and 12)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import time
@@ -88,16 +89,23 @@ def test_deep_nesting_inside_strings_is_only_text():
         parse_json(tricky, "t.json")
 
 
-def test_the_depth_check_is_linear_on_a_large_document():
-    """A 40 MB document of many shallow arrays (a long ROS trajectory) is scanned in well under
-    a second: the check costs little next to parsing."""
+def test_the_depth_check_costs_little_next_to_parsing():
+    """A 10 MB document of many shallow arrays (a long ROS trajectory), with and without
+    escapes: the check takes a fraction of what ``json.loads`` takes (timed on the same,
+    possibly busy, machine), and finds a deep spot at its end."""
     point = b'{"positions": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], "time_from_start": {"sec": 1, "nanosec": 2}},'
-    data = b'{"points": [' + point * (40_000_000 // len(point)) + b"{}]}"
-    t0 = time.perf_counter()
-    assert too_deep(data) is None
-    assert time.perf_counter() - t0 < 2.0
-    deep = data[:-2] + b"[" * 300 + b"]" * 300 + b"]}"
-    assert too_deep(deep) == len(data) - 2 + MAX_DEPTH - 2  # levels: {, [ then the new ones
+    data = b'{"points": [' + point * (10_000_000 // len(point)) + b"{}]}"
+    # "n\"[{\\": an escaped quote, brackets and an escaped backslash inside a string
+    escaped = data.replace(b'"nanosec"', b'"n\\"[{\\\\"')
+    for doc in (data, escaped):
+        t0 = time.perf_counter()
+        assert too_deep(doc) is None
+        t1 = time.perf_counter()
+        json.loads(doc)
+        t2 = time.perf_counter()
+        assert t1 - t0 < 0.5 * (t2 - t1), (t1 - t0, t2 - t1)
+        deep = doc[:-2] + b"[" * 300 + b"]" * 300 + b"]}"
+        assert too_deep(deep) == len(doc) - 2 + MAX_DEPTH - 2  # levels: {, [ then the new ones
 
 
 @pytest.mark.parametrize(
