@@ -3,7 +3,9 @@
 - ``tipover serve [--host 127.0.0.1] [--port 8000]``: migrate, load the demo on first start,
   print a one-time admin login link, run the API and (embedded mode) the worker processes;
 - ``tipover db upgrade|downgrade [REVISION]``;
-- ``tipover token create --role ROLE --name NAME``: a service user NAME with ROLE and a token;
+- ``tipover token create --role ROLE --name NAME [--expires-days N]``: a service user NAME
+  with ROLE and a token;
+- ``tipover user create|password|login-link NAME``: accounts (:mod:`app.accounts_cli`);
 - ``tipover worker``: a Celery worker (``TIPOVER_WORKER=celery``) or one embedded worker loop.
 """
 
@@ -15,6 +17,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
+from app.accounts_cli import add_user_parser, login_link_hint, positive_number
 from core.advise_cli import add_advise_parser
 from core.cli import EXIT_INPUT, add_analyze_parser, run_guarded
 from core.identify_cli import add_identify_parser
@@ -73,6 +76,8 @@ def serve(args: argparse.Namespace) -> int:
             f"first start: log in as admin with this one-time link (valid 24 h): {base}/login/{login}",
             flush=True,
         )
+    else:
+        print(login_link_hint(base, args.data_dir), flush=True)
     warm_up(app)
     # uvicorn stops gracefully on SIGTERM, then raises the signal again under the handler that
     # was there before it: the default one ended the process at once, skipping the clean-up below
@@ -182,11 +187,13 @@ def db_command(args: argparse.Namespace) -> int:
 
 
 def token_command(args: argparse.Namespace) -> int:
+    from datetime import timedelta
+
     from sqlalchemy import select
 
     from app.audit import record
     from app.db import Database, check_migrated
-    from app.models import User
+    from app.models import User, utcnow
     from app.security import create_token
 
     settings = _settings(args)
@@ -204,8 +211,11 @@ def token_command(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             return EXIT_INPUT
-        tok, plain = create_token(s, user, args.token_name or f"cli:{args.name}")
-        record(s, None, "create", "token", tok.id, for_user=user.id, via="cli")
+        expires = utcnow() + timedelta(days=args.expires_days) if args.expires_days else None
+        tok, plain = create_token(s, user, args.token_name or f"cli:{args.name}", expires)
+        record(
+            s, None, "create", "token", tok.id, for_user=user.id, via="cli", expires_days=args.expires_days
+        )
     print(plain)
     return 0
 
@@ -255,8 +265,12 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--role", required=True, choices=["viewer", "operator", "editor", "admin"])
     t.add_argument("--name", required=True, help="the (service) user the token belongs to")
     t.add_argument("--token-name", help="a label for the token")
+    t.add_argument(
+        "--expires-days", type=positive_number, help="the token expires after N days (default: never)"
+    )
     t.add_argument("--data-dir")
     t.set_defaults(run=token_command)
+    add_user_parser(sub)
     w = sub.add_parser("worker", help="run a worker (Celery when TIPOVER_WORKER=celery)")
     w.add_argument("--concurrency", type=int, default=2)
     w.add_argument("--data-dir")

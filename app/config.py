@@ -40,6 +40,16 @@ class Settings(BaseSettings):
     viser_port: int = Field(8090, ge=0, le=65535, description="live 3D viewer port (0: do not start it)")
     secure_cookies: bool = False
     session_hours: float = 12.0
+    login_window_s: float = Field(900.0, gt=0, description="sliding window of the failed-login throttle (s)")
+    login_max_failures_per_user: int = Field(
+        5, ge=1, description="failed logins of one username within login_window_s; more get 429"
+    )
+    login_max_failures_per_address: int = Field(
+        20, ge=1, description="failed logins from one client address within login_window_s; more get 429"
+    )
+    token_max_days: float = Field(
+        90.0, gt=0, description="longest lifetime of an API token a non-admin makes for themself (days)"
+    )
 
     @cached_property
     def sqlalchemy_url(self) -> str:

@@ -62,6 +62,7 @@ class ApiToken(Base):
     created_at: Mapped[datetime] = mapped_column(TS, default=utcnow)
     revoked_at: Mapped[datetime | None] = mapped_column(TS)
     last_used_at: Mapped[datetime | None] = mapped_column(TS)
+    expires_at: Mapped[datetime | None] = mapped_column(TS)  # None: never (migration 0006)
 
 
 class BrowserSession(Base):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from datetime import datetime
+from datetime import UTC, datetime, timedelta
 from typing import Literal
 
 from fastapi import APIRouter, Request, Response
@@ -12,19 +12,21 @@ from sqlalchemy import select
 
 from app import audit
 from app.common import Id, Out
-from app.errors import Conflict, Forbidden, NotAuthenticated, NotFound
+from app.errors import Conflict, Forbidden, NotAuthenticated, NotFound, Unprocessable
 from app.models import ApiToken, BrowserSession, User, utcnow
 from app.security import (
     SESSION_COOKIE,
     Admin,
     DbDep,
+    Principal,
     Reader,
+    check_password,
     create_session,
     create_token,
     hash_password,
+    login_throttle,
     redeem_login_link,
     sha256,
-    verify_password,
 )
 
 router = APIRouter(tags=["accounts"])
@@ -60,6 +62,12 @@ class UserOut(Out):
 class TokenIn(BaseModel):
     name: str = Field(min_length=1, max_length=100)
     user_id: Id | None = Field(None, description="admin only: a token for another user")
+    expires_at: datetime | None = Field(
+        None,
+        description="when the token stops working (UTC unless a zone is given).  Admins may omit "
+        "it (never expires); other roles make tokens for themselves from a browser session only, "
+        "expiring at most TIPOVER_TOKEN_MAX_DAYS (default 90) days ahead, and that when omitted",
+    )
 
 
 class TokenOut(Out):
@@ -70,6 +78,7 @@ class TokenOut(Out):
     created_at: datetime
     revoked_at: datetime | None
     last_used_at: datetime | None
+    expires_at: datetime | None = Field(None, description="None: until revoked")
 
 
 class NewTokenOut(TokenOut):
@@ -94,9 +103,17 @@ def _start_session(request: Request, response: Response, db: DbDep, user: User) 
 
 @router.post("/auth/login", response_model=MeOut)
 def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> MeOut:
+    """A browser session for username and password.  Takes the same time whether or not the
+    user exists; throttled (429 with Retry-After) after too many failures for the username or
+    from the address (app.security.LoginThrottle), even with the right password."""
+    throttle = login_throttle(request.app)
+    address = request.client.host if request.client else "unknown"
+    throttle.check(body.username, address)
     user = db.scalar(select(User).where(User.username == body.username))
-    if user is None or user.disabled or not verify_password(body.password, user.password_hash):
+    if not check_password(user, body.password) or user is None:
+        throttle.failed(body.username, address)
         raise NotAuthenticated("wrong username or password")
+    throttle.succeeded(body.username)
     audit.record(db, user.id, "login", "user", user.id)
     return _start_session(request, response, db, user)
 
@@ -148,18 +165,59 @@ def list_tokens(db: DbDep, who: Reader) -> list[TokenOut]:
     return [TokenOut.model_validate(t) for t in db.scalars(q)]
 
 
+def _token_expiry(body: TokenIn, who: Principal, max_days: float) -> datetime | None:
+    """When the new token expires (None: never), or why the caller may not make it."""
+    now = utcnow()
+    expires = body.expires_at
+    if expires is not None:
+        expires = expires if expires.tzinfo else expires.replace(tzinfo=UTC)
+        if expires <= now:
+            raise Unprocessable(
+                "expires_at is not in the future: give a later time, or omit it",
+                errors=[{"field": "body.expires_at", "message": "must be in the future"}],
+            )
+    if who.can("admin"):
+        return expires
+    if body.user_id is not None and body.user_id != who.user.id:
+        raise Forbidden("only an admin creates tokens for other users")
+    if who.via != "session":
+        raise Forbidden(
+            f"a {who.user.role} creates API tokens from a browser session (log in on the dashboard), "
+            "not with another token; or ask an admin for one"
+        )
+    latest = now + timedelta(days=max_days)
+    if expires is not None and expires > latest:
+        msg = f"at most {max_days:g} days ahead ({latest:%Y-%m-%d %H:%M} UTC) for a {who.user.role}"
+        raise Unprocessable(
+            f"expires_at may be {msg}: give an earlier time, or ask an admin for a longer-lived token",
+            errors=[{"field": "body.expires_at", "message": msg}],
+        )
+    return expires or latest
+
+
 @router.post("/tokens", response_model=NewTokenOut, status_code=201)
-def new_token(body: TokenIn, db: DbDep, who: Reader) -> NewTokenOut:
+def new_token(body: TokenIn, request: Request, db: DbDep, who: Reader) -> NewTokenOut:
+    """A token for oneself or (admin) another user.  Admins may mint with a token and without
+    expiry; other roles only for themselves, from a browser session, expiring within
+    ``token_max_days``."""
+    expires = _token_expiry(body, who, request.app.state.settings.token_max_days)
     user = who.user
     if body.user_id is not None and body.user_id != who.user.id:
-        if not who.can("admin"):
-            raise Forbidden("only an admin creates tokens for other users")
         target = db.get(User, body.user_id)
         if target is None:
             raise NotFound(f"no user {body.user_id}")
         user = target
-    tok, plain = create_token(db, user, body.name)
-    audit.record(db, who.user.id, "create", "token", tok.id, for_user=user.id, name=body.name)
+    tok, plain = create_token(db, user, body.name, expires)
+    audit.record(
+        db,
+        who.user.id,
+        "create",
+        "token",
+        tok.id,
+        for_user=user.id,
+        name=body.name,
+        expires_at=expires.isoformat() if expires else None,
+    )
     db.commit()
     return NewTokenOut(**TokenOut.model_validate(tok).model_dump(), token=plain)
 

@@ -55,7 +55,9 @@ NEEDS: dict[tuple[str, str], str | tuple[str, ...]] = {
     ("GET", f"{API}/me"): ANY_USER,
     ("POST", f"{API}/auth/logout"): ANY_USER,
     ("GET", f"{API}/tokens"): ANY_USER,
-    ("POST", f"{API}/tokens"): ANY_USER,
+    # with a token only admins mint tokens; other roles mint their own, expiring ones from a
+    # browser session (tests/app/test_accounts_security.py)
+    ("POST", f"{API}/tokens"): "admin",
     ("DELETE", f"{API}/tokens/{{token_id}}"): ANY_USER,
 }
 
@@ -243,7 +245,7 @@ def test_allowed_roles_really_succeed(demo):
         ("POST", f"{API}/parameter-sets/{{parameter_set_id}}/revisions", "admin"): 201,
         ("POST", f"{API}/users", "admin"): 201,
         ("GET", f"{API}/users", "admin"): 200,
-        ("POST", f"{API}/tokens", "viewer"): 201,
+        ("POST", f"{API}/tokens", "admin"): 201,
         ("DELETE", f"{API}/tokens/{{token_id}}", "viewer"): 204,
         ("GET", f"{API}/analyses/{{analysis_id}}/timeline", "viewer"): 200,
         ("GET", f"{API}/systems/{{system_id}}/revisions/{{revision}}", "viewer"): 200,
@@ -262,7 +264,8 @@ def test_allowed_roles_really_succeed(demo):
 def test_tokens_are_per_user_and_revocation_is_immediate(service):
     c = service.client
     viewer, editor, admin = service.as_("viewer"), service.as_("editor"), service.as_("admin")
-    r = c.post(f"{API}/tokens", json={"name": "laptop"}, headers=viewer)
+    viewer_id = c.get(f"{API}/me", headers=viewer).json()["id"]
+    r = c.post(f"{API}/tokens", json={"name": "laptop", "user_id": viewer_id}, headers=admin)
     assert r.status_code == 201
     tok = r.json()
     mine = {"Authorization": f"Bearer {tok['token']}"}
