@@ -176,6 +176,13 @@ def _token_expiry(body: TokenIn, who: Principal, max_days: float) -> datetime | 
                 "expires_at is not in the future: give a later time, or omit it",
                 errors=[{"field": "body.expires_at", "message": "must be in the future"}],
             )
+        try:
+            expires = expires.astimezone(UTC)  # stored as UTC (SQLite keeps no zone)
+        except OverflowError:
+            raise Unprocessable(
+                "expires_at is beyond the year 9999 in UTC: give an earlier time, or omit it",
+                errors=[{"field": "body.expires_at", "message": "out of range"}],
+            ) from None
     if who.can("admin"):
         return expires
     if body.user_id is not None and body.user_id != who.user.id:

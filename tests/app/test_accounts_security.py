@@ -19,7 +19,7 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
-from datetime import UTC, datetime, timedelta
+from datetime import UTC, datetime, timedelta, timezone
 from pathlib import Path
 from typing import Any
 
@@ -226,7 +226,7 @@ def test_non_admins_mint_only_their_own_expiring_tokens_from_a_session(service):
     r = c.post(f"{API}/tokens", json={"name": "laptop"}, headers=h)  # no expiry asked: the longest
     assert r.status_code == 201, r.text
     assert abs(aware(r.json()["expires_at"]) - (utcnow() + timedelta(days=90))) < timedelta(minutes=1)
-    soon = (utcnow() + timedelta(days=10)).isoformat()
+    soon = (utcnow() + timedelta(days=10)).astimezone(timezone(timedelta(hours=5))).isoformat()
     r = c.post(f"{API}/tokens", json={"name": "ci", "expires_at": soon}, headers=h)
     assert r.status_code == 201 and aware(r.json()["expires_at"]) == aware(soon), r.text
     for bad in (utcnow() + timedelta(days=91), utcnow() - timedelta(seconds=1)):
@@ -240,12 +240,15 @@ def test_non_admins_mint_only_their_own_expiring_tokens_from_a_session(service):
     assert is_problem(c.post(f"{API}/tokens", json={"name": "more"}, headers=mine), 403)
     listed = c.get(f"{API}/tokens", headers=h).json()
     assert len(listed) == 3 and all(t["expires_at"] for t in listed)
+    assert [aware(t["expires_at"]) for t in listed if t["name"] == "ci"] == [aware(soon)]  # zone kept
 
     # admins mint for anyone, never-expiring if they like, also with a token
     admin = service.as_("admin")
     r = c.post(f"{API}/tokens", json={"name": "service", "user_id": other}, headers=admin)
     assert r.status_code == 201 and r.json()["expires_at"] is None and r.json()["user_id"] == other
     assert c.get(f"{API}/me", headers={"Authorization": f"Bearer {r.json()['token']}"}).json()["id"] == other
+    r = c.post(f"{API}/tokens", json={"name": "x", "expires_at": "9999-12-31T23:00:00-05:00"}, headers=admin)
+    assert is_problem(r, 422) and "expires_at" in r.json()["detail"], r.text
 
 
 def test_an_expired_token_is_401_also_when_the_cache_trusts_it(service):
