@@ -58,7 +58,7 @@ def serve(args: argparse.Namespace) -> int:
 
         pool = WorkerPool(settings, settings.workers)
         pool.start()
-    live = _start_live_viewer(app.state) if settings.viser_port else None
+    live = _start_live_viewer(app, f"http://{args.host}:{args.port}") if settings.viser_port else None
     stop = threading.Event()
     threading.Thread(target=_maintain, args=(app.state, pool, stop), daemon=True).start()
     base = f"http://{args.host}:{args.port}"
@@ -100,16 +100,18 @@ def _exit_on_sigterm(signum: int, frame: object) -> None:
     raise SystemExit(0)
 
 
-def _start_live_viewer(state):  # type: ignore[no-untyped-def]
-    """The live viser server (issue 4 (b)): choose a finished analysis, scrub its motion with
-    the α̂ timeline beside it.  Bound to ``TIPOVER_VISER_HOST`` (localhost by default)."""
+def _start_live_viewer(app, base: str):  # type: ignore[no-untyped-def]
+    """The live viser viewer (issue 4 (b)): choose a finished analysis, scrub its motion with
+    the α̂ timeline beside it.  Served by the app at ``/live/`` behind the login (security
+    issue 12); the viser server itself listens on no TCP port (app/viz/relay.py)."""
     from sqlalchemy import select
 
     from app.analyses.scene import scene_input
     from app.models import Analysis, Trajectory
     from app.viz.live import start_live
+    from app.web.live import mount_live
 
-    db = state.db
+    db = app.state.db
 
     def list_analyses() -> list[tuple[int, str]]:
         with db.session() as s:
@@ -128,15 +130,13 @@ def _start_live_viewer(state):  # type: ignore[no-untyped-def]
             assert a is not None and a.status == "done"
             return scene_input(s, a)
 
-    settings = state.settings
     try:
-        live = start_live(
-            list_analyses=list_analyses, load=load, host=settings.viser_host, port=settings.viser_port
-        )
-    except OSError as exc:  # the port is taken and no other was free: the rest still runs
+        live = start_live(list_analyses=list_analyses, load=load)
+    except (OSError, RuntimeError) as exc:  # the rest still runs
         print(f"live 3D viewer not started: {exc}", flush=True)
         return None
-    print(f"live 3D viewer (viser): {live.url}", flush=True)
+    mount_live(app, live)
+    print(f"live 3D viewer (viser, log in first): {base}/live/", flush=True)
     return live
 
 

@@ -1,9 +1,13 @@
-"""The live 3D scene: a viser server with an analysis dropdown, a time slider, play/pause,
-and the alpha_hat(t) timeline with a marker at the slider's time.
+"""The live 3D scene: viser with, for each viewer, its own analysis dropdown, time slider,
+play/pause, and the alpha_hat(t) timeline with a marker at the slider's time.
 
 Independent of the database: the caller passes ``list_analyses() -> [(id, label), ...]`` and
-``load(id) -> SceneInput``.  Bound to 127.0.0.1 by default; the share button (viser's public
-tunnel) is hidden and never requested.
+``load(id) -> SceneInput``.  The viser server listens on no TCP port: it is reachable only
+through its private Unix socket (:mod:`app.viz.relay`), which the app's ``/live`` websocket
+relays to behind the login (app/web/live.py).  Every connected client gets a
+:class:`ClientView` of its own, built with ``client.gui`` / ``client.scene`` when it connects
+and dropped when it leaves: one viewer's choice never reaches another.  The share button
+(viser's public tunnel) is hidden, and its requests are not handled.
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import viser
+from viser import _messages
 
+from app.viz.relay import UnixEndpoint, open_unix, sealed_server
 from app.viz.scene import SceneHandles, SceneInput, build_static, update_frame
 
 log = logging.getLogger(__name__)
@@ -54,88 +60,72 @@ class _Shown:
     y_plot: np.ndarray
 
 
-class LiveScene:
-    """A running live server; :meth:`stop` ends it.  ``url`` is its HTTP address."""
+class ClientView:
+    """One viewer's GUI and scene (``client.gui``, ``client.scene``), and what it shows."""
 
     def __init__(
         self,
-        host: str,
-        port: int,
+        client: viser.ClientHandle,
         list_analyses: Callable[[], Sequence[tuple[int, str]]],
         load: Callable[[int], SceneInput],
     ) -> None:
+        self.client = client
         self._list, self._load = list_analyses, load
-        self._lock = threading.RLock()
-        self._shown: _Shown | None = None
-        self._shown_id: int | None = None
+        self.lock = threading.RLock()
+        self.shown: _Shown | None = None
+        self.shown_id: int | None = None
         self._ids: dict[str, int] = {}
-        self._playing = False
-        self._stop = threading.Event()
-        self.server = viser.ViserServer(host=host, port=port, label="Tipover Review", verbose=False)
-        if port and self.server.get_port() != port:
-            log.warning("live scene: port %d is taken, serving on %d", port, self.server.get_port())
-        self.server.gui.configure_theme(show_share_button=False, control_width="large")
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.45)
-        self.server.initial_camera.position = (1.4, -1.6, 1.35)
-        gui = self.server.gui
-        self.dropdown = gui.add_dropdown("Analysis", options=(NO_ANALYSES,))
-        self.refresh = gui.add_button("Refresh list")
-        self.slider = gui.add_slider("t (s)", min=0.0, max=1.0, step=0.001, initial_value=0.0, disabled=True)
-        self.play = gui.add_button("Play", disabled=True)
-        self.status = gui.add_markdown("Choose an analysis.")
-        self.plot = gui.add_uplot(
-            data=(np.zeros(2), np.zeros(2), np.full(2, np.nan)),
-            series=(
-                {"label": "t (s)"},
-                {"label": "α̂", "stroke": "#2563eb", "width": 1.5},
-                {"label": "now", "stroke": "#dc2626", "width": 0, "points": {"show": True, "size": 9}},
-            ),
-            title="α̂(t)",
-            aspect=1.6,
-            scales={"x": {"time": False}},
-        )
-        self.dropdown.on_update(lambda _: self._select())
-        self.refresh.on_click(lambda _: self.refresh_list())
-        self.slider.on_update(lambda _: self._seek())
-        self.play.on_click(lambda _: self._toggle_play())
-        self.refresh_list()
-        # a newly opened viewer sees the analyses finished since the server started
-        self.server.on_client_connect(lambda _client: self.refresh_list())
-        self._player = threading.Thread(target=self._run_player, name="viz-live-player", daemon=True)
-        self._player.start()
-
-    @property
-    def port(self) -> int:
-        return self.server.get_port()
-
-    @property
-    def url(self) -> str:
-        return f"http://{self.server.get_host()}:{self.port}/"
+        self.playing = False
+        gui = client.gui
+        with self.lock:
+            self.dropdown = gui.add_dropdown("Analysis", options=(NO_ANALYSES,))
+            self.refresh = gui.add_button("Refresh list")
+            self.slider = gui.add_slider(
+                "t (s)", min=0.0, max=1.0, step=0.001, initial_value=0.0, disabled=True
+            )
+            self.play = gui.add_button("Play", disabled=True)
+            self.status = gui.add_markdown("Choose an analysis.")
+            self.plot = gui.add_uplot(
+                data=(np.zeros(2), np.zeros(2), np.full(2, np.nan)),
+                series=(
+                    {"label": "t (s)"},
+                    {"label": "α̂", "stroke": "#2563eb", "width": 1.5},
+                    {"label": "now", "stroke": "#dc2626", "width": 0, "points": {"show": True, "size": 9}},
+                ),
+                title="α̂(t)",
+                aspect=1.6,
+                scales={"x": {"time": False}},
+            )
+            self.dropdown.on_update(lambda _: self._select())
+            self.refresh.on_click(lambda _: self.refresh_list())
+            self.slider.on_update(lambda _: self._seek())
+            self.play.on_click(lambda _: self._toggle_play())
+            self.refresh_list()
 
     def refresh_list(self) -> None:
         """Re-read the analyses for the dropdown (keeps the current choice when it is listed)."""
-        with self._lock:
+        with self.lock:
             self._ids = {f"#{aid} {label}": int(aid) for aid, label in self._list()}
-            options = tuple(self._ids) or (NO_ANALYSES,)
-            current = self.dropdown.value
-            self.dropdown.options = options
-            self.dropdown.value = current if current in options else options[0]
+            # viser keeps the value when it is still an option, else takes the first; a
+            # choice the viewer made meanwhile is thus kept
+            self.dropdown.options = tuple(self._ids) or (NO_ANALYSES,)
             self._select()
 
     def _select(self) -> None:
-        with self._lock:
+        with self.lock:
             aid = self._ids.get(self.dropdown.value)
-            if aid is None or aid == self._shown_id:
+            if aid is None or aid == self.shown_id:
                 return
-            self._playing = False
+            self.playing = False
             self.play.label = "Play"
             inp = self._load(aid)
-            self.server.scene.reset()
-            handles = build_static(self.server.scene, inp)
+            scene = self.client.scene
+            scene.reset()
+            handles = build_static(scene, inp)
             y = np.asarray(inp.columns["alpha_hat"], dtype=float)
             t_plot, y_plot = decimate_minmax(np.asarray(inp.t, dtype=float), y, PLOT_BUCKETS)
-            self._shown = _Shown(inp, handles, t_plot, y_plot)
-            self._shown_id = aid
+            self.shown = _Shown(inp, handles, t_plot, y_plot)
+            self.shown_id = aid
             t0, t1 = float(inp.t[0]), float(inp.t[-1])
             step = max((t1 - t0) / min(max(len(inp.t) - 1, 1), SLIDER_STEPS), 1e-6)
             pad = 0.05 * max(float(np.ptp(y)), 1e-3)
@@ -147,8 +137,8 @@ class LiveScene:
             self._seek()
 
     def _seek(self) -> None:
-        with self._lock:
-            shown = self._shown
+        with self.lock:
+            shown = self.shown
             if shown is None:
                 return
             inp = shown.inp
@@ -167,33 +157,81 @@ class LiveScene:
             )
 
     def _toggle_play(self) -> None:
-        with self._lock:
-            if self._shown is None:
+        with self.lock:
+            if self.shown is None:
                 return
-            self._playing = not self._playing
-            if self._playing and self.slider.value >= self.slider.max:
+            self.playing = not self.playing
+            if self.playing and self.slider.value >= self.slider.max:
                 self.slider.value = self.slider.min
-            self.play.label = "Pause" if self._playing else "Play"
+            self.play.label = "Pause" if self.playing else "Play"
+
+    def advance(self, dt: float) -> None:
+        """Move a playing slider on by ``dt`` seconds (stops at the end)."""
+        with self.lock:
+            if not self.playing:
+                return
+            value = min(self.slider.value + dt, self.slider.max)
+            self.slider.value = value
+            if value >= self.slider.max:
+                self.playing = False
+                self.play.label = "Play"
+
+
+class LiveScene:
+    """A running live server; :meth:`stop` ends it.  ``endpoint`` is its Unix socket (for the
+    relay), ``views`` the connected clients' :class:`ClientView` by client id."""
+
+    def __init__(
+        self,
+        list_analyses: Callable[[], Sequence[tuple[int, str]]],
+        load: Callable[[int], SceneInput],
+    ) -> None:
+        self._list, self._load = list_analyses, load
+        self._lock = threading.Lock()
+        self.views: dict[int, ClientView] = {}
+        self._stop = threading.Event()
+        self.server = sealed_server("Tipover Review")
+        # no public tunnel, whatever a client asks (the share button is hidden as well)
+        for kind in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+            self.server._websock_server.unregister_handler(kind)
+        self.server.gui.configure_theme(show_share_button=False, control_width="large")
+        self.server.initial_camera.look_at = (0.0, 0.0, 0.45)
+        self.server.initial_camera.position = (1.4, -1.6, 1.35)
+        self.server.on_client_connect(self._connected)
+        self.server.on_client_disconnect(self._disconnected)
+        self.endpoint: UnixEndpoint = open_unix(self.server)
+        self._player = threading.Thread(target=self._run_player, name="viz-live-player", daemon=True)
+        self._player.start()
+
+    def _connected(self, client: viser.ClientHandle) -> None:
+        view = ClientView(client, self._list, self._load)
+        with self._lock:
+            if client.client_id in self.server.get_clients():  # not gone while it was built
+                self.views[client.client_id] = view
+
+    def _disconnected(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            self.views.pop(client.client_id, None)
 
     def _run_player(self) -> None:
         last = time.monotonic()
         while not self._stop.wait(1.0 / PLAY_FPS):
             now = time.monotonic()
             with self._lock:
-                if self._playing:
-                    value = min(self.slider.value + (now - last), self.slider.max)
-                    self.slider.value = value
-                    if value >= self.slider.max:
-                        self._playing = False
-                        self.play.label = "Play"
+                views = list(self.views.values())
+            for view in views:
+                view.advance(now - last)
             last = now
 
     def stop(self) -> None:
-        """Stop the player thread and the server (idempotent)."""
+        """Stop the player thread, the Unix socket and the server (idempotent)."""
         if self._stop.is_set():
             return
         self._stop.set()
         self._player.join(timeout=2.0)
+        self.endpoint.close()
+        with self._lock:
+            self.views.clear()
         self.server.stop()
 
 
@@ -201,9 +239,6 @@ def start_live(
     *,
     list_analyses: Callable[[], Sequence[tuple[int, str]]],
     load: Callable[[int], SceneInput],
-    host: str = "127.0.0.1",
-    port: int = 8090,
 ) -> LiveScene:
-    """Start the live scene server (port 0: any free port; a taken port moves to the next
-    free one, with a warning).  Returns the running :class:`LiveScene`."""
-    return LiveScene(host, port, list_analyses, load)
+    """Start the live scene server (no TCP port; see :class:`LiveScene`)."""
+    return LiveScene(list_analyses, load)

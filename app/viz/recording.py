@@ -5,9 +5,11 @@ version; pyproject pins viser).  viser's own client (``viser/client/build/index.
 plays it from ``?playbackPath=<url of the file>`` with play/pause, speed and a time scrubber.
 
 viser records through a live ``ViserServer`` only: the serializer taps the server's message
-queue.  One server per process is created on first use, bound to 127.0.0.1 on a free port
-(nothing public; nobody needs to connect to it), and reused under a lock: recordings run one
-at a time and the scene is cleared before and after each (:func:`_clear`).  A forked child makes its own.
+queue.  One server per process is created on first use and reused under a lock: recordings
+run one at a time and the scene is cleared before and after each (:func:`_clear`).  A forked
+child makes its own.  It listens nowhere: :func:`app.viz.relay.sealed_server` closes the TCP
+port viser opens (every handshake there is refused meanwhile) and no Unix socket is opened,
+so no client, of any origin, can connect to it.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import threading
 import numpy as np
 import viser
 
+from app.viz.relay import sealed_server
 from app.viz.scene import SceneInput, build_static, floor_height, update_frame
 
 _lock = threading.Lock()
@@ -64,7 +67,7 @@ def _recording_server() -> viser.ViserServer:
     """The process's recording server (call with ``_lock`` held)."""
     global _server, _server_pid
     if _server is None or _server_pid != os.getpid():
-        _server = viser.ViserServer(host="127.0.0.1", port=0, label="Tipover Review", verbose=False)
+        _server = sealed_server("Tipover Review")
         _server_pid = os.getpid()
     return _server
 

@@ -1,5 +1,5 @@
 """The 3D scene (app/viz): recordings decoded as viser's client decodes them, checked against
-the engine; the live server over HTTP.
+the engine (the live server: test_live_security.py).
 
 The ``.viser`` layout (viser/infra/_infra.py ``StateSerializer.serialize``, client
 ``PlaybackDecode.ts``): 8-byte little-endian decompressed size, then one zstd frame holding
@@ -11,8 +11,6 @@ viserVersion, binaryBufferLengths}``, and the binary buffers, each 8-byte aligne
 from __future__ import annotations
 
 import math
-import socket
-import urllib.request
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -24,7 +22,6 @@ import viser
 import zstandard
 from scipy.spatial.transform import Rotation
 
-from app.viz.live import start_live
 from app.viz.recording import frame_samples, record_scene
 from app.viz.scene import GREEN, RED, SceneInput
 from core.analysis import AnalysisOptions, analyze
@@ -238,41 +235,6 @@ def test_next_recording_starts_clean(system, params, quintic):  # type: ignore[n
 def test_scene_input_says_what_shape_it_expected(quintic):  # type: ignore[no-untyped-def]
     with pytest.raises(ValueError, match=r"expected `q` of shape \(501, 6\), got \(501, 5\)"):
         SceneInput(quintic.system, quintic.t, quintic.q[:, :5], quintic.columns, quintic.params)
-
-
-def test_live_server_on_localhost(quintic):  # type: ignore[no-untyped-def]
-    loaded: list[int] = []
-
-    def load(aid: int) -> SceneInput:
-        loaded.append(aid)
-        return quintic
-
-    live = start_live(list_analyses=lambda: [(7, "q1 quintic"), (9, "again")], load=load, port=0)
-    try:
-        assert live.server.get_host() == "127.0.0.1"
-        assert live.port > 0
-        with urllib.request.urlopen(live.url, timeout=5) as r:
-            page = r.read()
-        client = Path(viser.__file__).parent / "client" / "build" / "index.html"
-        assert page == client.read_bytes()
-        assert live.dropdown.options == ("#7 q1 quintic", "#9 again")
-        assert loaded == [7]
-        live.dropdown.value = "#9 again"
-        assert loaded == [7, 9]
-        k = 250
-        live.slider.value = float(quintic.t[k])
-        R, p = forward_kinematics(quintic.system, quintic.q[k][None])
-        link = live.server.scene.get_handle_by_name("/arm/link_6")
-        assert link is not None
-        np.testing.assert_allclose(link.position, p[0, 5], atol=1e-9)
-        np.testing.assert_allclose(rotation(link.wxyz), R[0, 5], atol=1e-9)
-        marker = live.plot.data[2]
-        assert np.count_nonzero(~np.isnan(marker)) == 1
-        assert live.plot.data[0][~np.isnan(marker)][0] == pytest.approx(quintic.t[k], abs=2e-3)
-    finally:
-        live.stop()
-    with pytest.raises(OSError), socket.create_connection(("127.0.0.1", live.port), timeout=1):
-        pass
 
 
 def test_moving_platform_and_payload_in_the_recording(system, params):  # type: ignore[no-untyped-def]
