@@ -1,25 +1,27 @@
 from __future__ import annotations
 
-import io
 from typing import Annotated, Literal
 
 import anyio
 import pyarrow as pa
-import pyarrow.csv as pa_csv
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import Query, Request, Response
+from fastapi.responses import StreamingResponse
 from sqlalchemy import case, func, select
 
 from app import blobs
 from app.analyses import service
 from app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
+from app.analyses.stream import csv_chunks, json_chunks
 from app.analyses.timeline import TimelineWindowOut, window
 from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
+from app.disposition import content_disposition
 from app.errors import Conflict
+from app.gate import api_router
 from app.models import Analysis, AnalysisResult, Review, SystemRevision
 from app.security import DbDep, Reader, Reviewer, Runner
 from app.storage import timeline_from_parquet
 
-router = APIRouter(prefix="/analyses", tags=["analyses"])
+router = api_router(prefix="/analyses", tags=["analyses"])
 FINISHED = ("done", "failed")
 
 
@@ -117,23 +119,22 @@ def get_analysis(analysis_id: Id, db: DbDep, _: Reader) -> AnalysisOut:
 
 @router.get("/{analysis_id}/timeline", responses={200: {"content": {"text/csv": {}, "application/json": {}}}})
 def get_timeline(analysis_id: Id, db: DbDep, _: Reader, format: Literal["csv", "json"] = "csv") -> Response:
-    """The engine's timeline columns (README "Timeline columns"), CSV or JSON (column -> list)."""
+    """The engine's timeline columns (README "Timeline columns"), CSV or JSON (column -> list),
+    streamed in chunks of a few thousand rows (app.analyses.stream: pyarrow formats each chunk
+    without the GIL, so the event loop keeps serving; memory is the stored Parquet bytes plus a
+    chunk).  CSV: byte for byte pyarrow's writer on the stored table.  JSON: NaN and ±inf are
+    ``null`` (valid JSON; they were the invalid tokens NaN/Infinity before)."""
     row = service.get(db, analysis_id)
     res = db.get(AnalysisResult, analysis_id)
     if row.status != "done" or res is None:
         raise Conflict(f"analysis {analysis_id} is {row.status}: no timeline yet")
-    table = timeline_from_parquet(blobs.get(db, res.timeline_key))
+    blob = blobs.get(db, res.timeline_key)
+    db.rollback()  # no connection held while the body streams
     if format == "json":
-        import json
-
-        body = json.dumps({name: table.column(name).to_pylist() for name in table.column_names})
-        return Response(body, media_type="application/json")
-    buf = io.BytesIO()
-    pa_csv.write_csv(table, buf, write_options=pa_csv.WriteOptions(quoting_style="none"))
-    return Response(
-        buf.getvalue(),
-        media_type="text/csv",
-        headers={"Content-Disposition": f'attachment; filename="analysis_{analysis_id}_timeline.csv"'},
+        return StreamingResponse(json_chunks(blob), media_type="application/json")
+    disposition = content_disposition(f"analysis_{analysis_id}_timeline.csv")
+    return StreamingResponse(
+        csv_chunks(blob), media_type="text/csv", headers={"Content-Disposition": disposition}
     )
 
 
