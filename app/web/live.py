@@ -1,5 +1,6 @@
 """The live 3D viewer under the app, behind the login: ``GET /live/`` answers viser's bundled
-client, whose websocket (the page URL without its trailing slash, so ``/live``) is relayed
+client (as app/web/viser_client.py serves it: loader at ``/viser/loader.js``, its strict
+policy), whose websocket (the page URL without its trailing slash: ``/live``) is relayed
 here to the live viser server's private Unix socket (:mod:`app.viz.relay`).
 
 The upgrade of ``/live`` is refused with 403 (a close with 4403 before accepting) unless
@@ -19,8 +20,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-from functools import cache
-from pathlib import Path
 
 from fastapi import APIRouter, FastAPI, Request, WebSocket
 from fastapi.responses import HTMLResponse
@@ -28,9 +27,10 @@ from starlette.concurrency import run_in_threadpool
 from websockets.asyncio.client import ClientConnection, unix_connect
 from websockets.exceptions import ConnectionClosed
 
-from app.errors import Forbidden, NotAuthenticated
+from app.errors import BadRequest, Forbidden, NotAuthenticated
 from app.security import Reader, authenticate
 from app.viz.live import LiveScene
+from app.web import viser_client
 
 REFUSED = 4403
 LOGGED_OUT = 4401
@@ -39,17 +39,16 @@ RECHECK_S = 60.0
 router = APIRouter(include_in_schema=False)
 
 
-@cache
-def _viser_client() -> bytes:
-    import viser
-
-    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
-
-
 @router.get("/live/")
-def live_client(_: Reader) -> HTMLResponse:
-    """viser's bundled client; it connects to ``ws(s)://<this host>/live``."""
-    return HTMLResponse(_viser_client(), headers={"Cache-Control": "private, max-age=3600"})
+def live_client(request: Request, _: Reader) -> HTMLResponse:
+    """viser's bundled client (as ``/viser/`` serves it: loader moved out, strict policy);
+    it connects to ``ws(s)://<this host>/live``.  No query parameter is accepted: a
+    ``?websocket=`` would point the page at another server."""
+    if request.query_params:
+        raise BadRequest("/live/ takes no query parameters")
+    page, _loader = viser_client.client()
+    headers = {"Cache-Control": "private, max-age=3600", "Content-Security-Policy": viser_client.POLICY}
+    return HTMLResponse(page, headers=headers)
 
 
 def same_origin(websocket: WebSocket) -> bool:

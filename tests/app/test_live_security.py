@@ -5,7 +5,8 @@ real websocket clients speaking viser's wire protocol.
   browser session (not expired, user enabled) and an ``Origin`` equal to the app's own;
 - no viser server, live or recording, listens on a TCP port (this process's listening
   sockets, read from /proc, before and after);
-- each viewer has its own analysis, slider and scene.
+- each viewer has its own analysis, slider and scene;
+- in Chromium against a real ``tipover serve``, a logged-in viewer sees it connect.
 """
 
 from __future__ import annotations
@@ -36,13 +37,16 @@ from app.security import SESSION_COOKIE, create_session
 from app.viz.live import LiveScene, start_live
 from app.viz.recording import record_scene
 from app.viz.scene import SceneInput
+from app.web import viser_client
 from app.web.live import mount_live
 from core.analysis import analyze
 from core.kinematics import forward_kinematics
 from core.parameters import load_parameters
 from core.system import load_system
 from core.trajectory import read_trajectory
+from tests.e2e import conftest as e2e
 
+server, browser = e2e.server, e2e.browser  # fixtures: a real `tipover serve`, Chromium
 PROTOCOL = f"viser-v{viser.__version__}"
 ANALYSES = [(7, "q1 quintic"), (9, "again")]
 FIRST = "#7 q1 quintic"
@@ -181,18 +185,18 @@ def running(settings, quintic) -> Iterator[Running]:  # type: ignore[no-untyped-
     live = start_live(list_analyses=lambda: ANALYSES, load=load)
     mount_live(app, live)
     config = uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning", ws="websockets-sansio")
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, daemon=True)
+    uv = uvicorn.Server(config)
+    thread = threading.Thread(target=uv.run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 20
-    while not server.started:
+    while not uv.started:
         assert time.monotonic() < deadline and thread.is_alive(), "uvicorn did not start"
         time.sleep(0.02)
-    port = server.servers[0].sockets[0].getsockname()[1]
+    port = uv.servers[0].sockets[0].getsockname()[1]
     try:
         yield Running(f"http://127.0.0.1:{port}", live, cookies, loaded)
     finally:
-        server.should_exit = True
+        uv.should_exit = True
         thread.join(10)
         live.stop()
         app.state.db.engine.dispose()
@@ -211,7 +215,9 @@ def test_the_viewer_page_needs_a_login(running: Running) -> None:
         http.cookies.set(SESSION_COOKIE, running.cookies["viewer"])
         page = http.get("/live/")
         assert page.status_code == 200
-        assert page.content == (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+        assert page.content == viser_client.client()[0]
+        assert page.headers["content-security-policy"] == viser_client.POLICY  # no inline script
+        assert http.get("/live/?websocket=ws://evil.example/").status_code == 400
 
 
 @pytest.mark.parametrize("who", [None, "gone", "late"])
@@ -335,3 +341,33 @@ def test_a_viewer_follows_its_slider(running: Running, quintic: SceneInput) -> N
         v.wait_for(lambda m: m["type"] == "SetPositionMessage" and m.get("name") == "/arm/link_6")
     finally:
         v.ws.close()
+
+
+def test_a_logged_in_browser_sees_the_live_viewer(browser, server) -> None:  # type: ignore[no-untyped-def]
+    """A real `tipover serve` and Chromium: logged out, /live/ is refused; logged in as a viewer,
+    viser's client connects through /live and shows the analysis dropdown with a demo analysis
+    (reloaded until the demo's analyses are done), without errors or requests off localhost."""
+    p = e2e.Page(browser, server)
+    try:
+        p.goto("/live/")
+        assert "log in" in p.page.content().lower()  # the 401 problem, not the viewer
+        p.login("vic")
+        sockets: list[str] = []
+        p.page.on("websocket", lambda ws: sockets.append(ws.url))
+        chosen = "[...document.querySelectorAll('input')].map(e => e.value).join('|')"
+        deadline = time.monotonic() + 120
+        while True:
+            p.goto("/live/")
+            p.page.wait_for_selector("canvas", timeout=60_000)
+            try:
+                p.page.wait_for_function(f"{chosen}.includes('q1_quintic_T')", timeout=10_000)
+                break
+            except Exception:
+                assert time.monotonic() < deadline, p.page.evaluate(chosen)
+        assert sockets and all(u == server.base.replace("http://", "ws://") + "/live" for u in sockets)
+        p.page.wait_for_timeout(1500)  # let software WebGL draw the scene
+        p.shot("12_live_viewer_logged_in")
+        assert not [e for e in p.errors if "401" not in e], p.errors  # the logged-out page's 401
+        assert not p.external, p.external
+    finally:
+        p.close()
