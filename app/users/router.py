@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta
 from typing import Literal
 
-from fastapi import APIRouter, Request, Response
+from fastapi import Request, Response
 from fastapi.responses import RedirectResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
@@ -13,6 +13,7 @@ from sqlalchemy import select
 from app import audit
 from app.common import Id, Out
 from app.errors import Conflict, Forbidden, NotAuthenticated, NotFound, Unprocessable
+from app.gate import api_router
 from app.models import ApiToken, BrowserSession, User, utcnow
 from app.security import (
     SESSION_COOKIE,
@@ -29,7 +30,7 @@ from app.security import (
     sha256,
 )
 
-router = APIRouter(tags=["accounts"])
+router = api_router(tags=["accounts"])
 Role = Literal["viewer", "operator", "editor", "admin"]
 
 
@@ -242,7 +243,7 @@ def revoke_token(token_id: Id, request: Request, db: DbDep, who: Reader) -> Resp
     return Response(status_code=204)
 
 
-login_link_router = APIRouter(include_in_schema=False)
+login_link_router = api_router(include_in_schema=False)
 
 
 @login_link_router.get("/login/{token}")
