@@ -58,7 +58,7 @@ def serve(args: argparse.Namespace) -> int:
 
         pool = WorkerPool(settings, settings.workers)
         pool.start()
-    live = _start_live_viewer(app, f"http://{args.host}:{args.port}") if settings.viser_port else None
+    live = _start_live_viewer(app, f"http://{args.host}:{args.port}") if settings.live_viewer else None
     stop = threading.Event()
     threading.Thread(target=_maintain, args=(app.state, pool, stop), daemon=True).start()
     base = f"http://{args.host}:{args.port}"

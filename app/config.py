@@ -39,8 +39,7 @@ class Settings(BaseSettings):
     analysis_timeout_s: float = Field(600.0, gt=0)
     lease_s: float = Field(30.0, gt=0, description="a running job whose lease expires is retried")
     max_attempts: int = Field(3, ge=1)
-    viser_host: str = Field("127.0.0.1", description="live 3D viewer: bind address (localhost only)")
-    viser_port: int = Field(8090, ge=0, le=65535, description="live 3D viewer port (0: do not start it)")
+    live_viewer: bool = Field(True, description="the live 3D viewer at /live/, behind the login (false: off)")
     secure_cookies: bool = False
     session_hours: float = 12.0
     login_window_s: float = Field(900.0, gt=0, description="sliding window of the failed-login throttle (s)")

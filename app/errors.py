@@ -95,8 +95,10 @@ PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
     403: _problem_response("authenticated, but the role may not do this (or a missing CSRF header)"),
     404: _problem_response("no such record"),
     409: _problem_response("conflicts with the record's state (e.g. no timeline before done)"),
+    413: _problem_response("request body over the route's limit (TIPOVER_MAX_JSON_BYTES, _UPLOAD_BYTES)"),
     422: _problem_response("invalid input, naming the field or the file's row and column"),
 }
+TOO_MANY_LOGINS = {429: _problem_response("too many failed logins: wait the Retry-After seconds")}
 
 
 class NotMigratedError(RuntimeError):

@@ -191,7 +191,7 @@ def main() -> None:
     port = free_port()
     base = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory() as data:
-        env = os.environ | {"TIPOVER_DATA_DIR": data, "TIPOVER_WORKERS": "1", "TIPOVER_VISER_PORT": "0"}
+        env = os.environ | {"TIPOVER_DATA_DIR": data, "TIPOVER_WORKERS": "1", "TIPOVER_LIVE_VIEWER": "0"}
         which = subprocess.run(
             [sys.executable, "-c", "import app; print(app.__file__)"],
             env=env,

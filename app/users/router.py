@@ -12,7 +12,7 @@ from sqlalchemy import select
 
 from app import audit
 from app.common import Id, Out
-from app.errors import Conflict, Forbidden, NotAuthenticated, NotFound, Unprocessable
+from app.errors import TOO_MANY_LOGINS, Conflict, Forbidden, NotAuthenticated, NotFound, Unprocessable
 from app.gate import api_router
 from app.models import ApiToken, BrowserSession, User, utcnow
 from app.security import (
@@ -102,7 +102,7 @@ def _start_session(request: Request, response: Response, db: DbDep, user: User) 
     return MeOut(id=user.id, username=user.username, role=user.role, csrf_token=sess.csrf_token)
 
 
-@router.post("/auth/login", response_model=MeOut)
+@router.post("/auth/login", response_model=MeOut, responses=TOO_MANY_LOGINS)
 def login(body: LoginIn, request: Request, response: Response, db: DbDep) -> MeOut:
     """A browser session for username and password.  Takes the same time whether or not the
     user exists; throttled (429 with Retry-After) after too many failures for the username or

@@ -435,7 +435,7 @@ def test_serve_names_the_login_link_command_on_later_starts(cli_env):
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
-    env = cli_env | {"TIPOVER_WORKERS": "0", "TIPOVER_UPLOAD_PROCESSES": "0", "TIPOVER_VISER_PORT": "0"}
+    env = cli_env | {"TIPOVER_WORKERS": "0", "TIPOVER_UPLOAD_PROCESSES": "0", "TIPOVER_LIVE_VIEWER": "0"}
     p = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "serve", "--no-demo", "--port", str(port)],
         env=env,

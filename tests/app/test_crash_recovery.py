@@ -119,7 +119,7 @@ def service_env(settings: Settings, **tipover: object) -> dict[str, str]:
     """The environment of a service process: ours without TIPOVER_*, then the test's."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("TIPOVER_")}
     env |= {"TIPOVER_DATA_DIR": str(settings.data_dir), "TIPOVER_LEASE_S": str(LEASE_S)}
-    env["TIPOVER_VISER_PORT"] = "0"  # no live 3D viewer for these many short-lived servers
+    env["TIPOVER_LIVE_VIEWER"] = "0"  # no live 3D viewer for these many short-lived servers
     if settings.database_url:
         env["TIPOVER_DATABASE_URL"] = settings.database_url
     return env | {f"TIPOVER_{k.upper()}": str(v) for k, v in tipover.items()}

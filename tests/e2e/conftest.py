@@ -33,7 +33,7 @@ class Server:
     base: str
     env: dict[str, str]
     admin_token: str
-    live: str  # the live viser viewer
+    live: str  # the live viser viewer (behind the login)
 
     def api(self) -> httpx.Client:
         return httpx.Client(
@@ -47,11 +47,10 @@ class Server:
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     data = tmp_path_factory.mktemp("e2e-data")
     port = free_port()
-    live_port = free_port()
     env = os.environ | {
         "TIPOVER_DATA_DIR": str(data),
         "TIPOVER_WORKERS": "2",
-        "TIPOVER_VISER_PORT": str(live_port),
+        "TIPOVER_LIVE_VIEWER": "1",  # the live viewer on (served under /live/ behind the login)
     }
     tipover = [sys.executable, "-m", "app.cli"]
     log = open(data / "server.log", "wb")
@@ -79,7 +78,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
             capture_output=True,
             text=True,
         ).stdout.strip()
-        srv = Server(base, env, token, f"http://127.0.0.1:{live_port}")
+        srv = Server(base, env, token, f"{base}/live/")
         with srv.api() as c:
             for name, role in (("ada", "admin"), ("olga", "operator"), ("vic", "viewer")):
                 c.post(
