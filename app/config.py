@@ -31,9 +31,11 @@ class Settings(BaseSettings):
         2, ge=0, description="processes of `tipover serve` that parse uploads (0: in the request thread)"
     )
     broker_url: str = "redis://127.0.0.1:6379/0"
-    max_upload_bytes: int = Field(200 * 2**20, gt=0, description="uploads (trajectories, logs): larger get 413")
+    max_upload_bytes: int = Field(
+        200 * 2**20, gt=0, description="uploads (trajectories, logs): larger get 413"
+    )
     max_json_bytes: int = Field(
-        4 * 2**20, gt=0, description="JSON request bodies (systems, parameter sets, reviews …): larger get 413"
+        4 * 2**20, gt=0, description="JSON bodies (systems, parameter sets, reviews …): larger get 413"
     )
     max_samples: int = Field(2_000_000, gt=0)
     analysis_timeout_s: float = Field(600.0, gt=0)

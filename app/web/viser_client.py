@@ -12,8 +12,9 @@ at run time (nothing of viser's is copied into this repository):
 
 The page's policy allows scripts from our origin and ``blob:`` (only running script can make a
 blob URL: injected markup cannot), WebAssembly compilation and the ``new Function`` of viser's
-Emscripten bindings; no inline script or handler, and connections only to our origin.  The route serves recorded playback only (``?playbackPath=``
-of a stored scene); ``?websocket=`` is refused.
+Emscripten bindings; no inline script or handler, and connections only to our origin.  The
+route serves recorded playback only (``?playbackPath=`` of a stored scene); ``?websocket=`` is
+refused.
 """
 
 from __future__ import annotations

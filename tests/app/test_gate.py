@@ -57,7 +57,9 @@ def live_server(settings) -> Iterator[tuple[str, int, Service]]:  # type: ignore
         app.state.db.engine.dispose()
 
 
-def head_only(host: str, port: int, method: str, path: str, headers: dict[str, str], wait_s: float = 5.0) -> str:
+def head_only(
+    host: str, port: int, method: str, path: str, headers: dict[str, str], wait_s: float = 5.0
+) -> str:
     """Send a request head declaring a ``HUGE`` JSON body and no body byte; the status line
     answered within ``wait_s`` (empty when none)."""
     lines = [f"{method} {path} HTTP/1.1", f"Host: {host}:{port}", "Content-Type: application/json",
@@ -110,9 +112,8 @@ def test_a_streamed_body_over_the_limit_is_cut_off(service: Service) -> None:
             yield b"x" * 2**16
         yield b'"}'
 
-    r = service.client.post(
-        f"{API}/systems", content=chunks(), headers=service.as_("admin") | {"Content-Type": "application/json"}
-    )
+    headers = service.as_("admin") | {"Content-Type": "application/json"}
+    r = service.client.post(f"{API}/systems", content=chunks(), headers=headers)
     assert r.status_code == 413
     assert "TIPOVER_MAX_JSON_BYTES" in r.json()["detail"]
 
