@@ -19,14 +19,41 @@ export function h(tag, attrs = {}, ...children) {
 
 export const link = (href, ...children) => h("a", { href, "data-link": true }, ...children);
 
+/**
+ * A number for people, to `digits` significant digits (default 3).
+ *
+ * Rule:
+ * - null, undefined, NaN → "–"; ±Infinity → "∞" / "-∞"; a non-number is shown as its string.
+ * - 0 (and -0) → "0".
+ * - 1e-3 ≤ |x| < 1e6: fixed notation, rounded to `digits` significant digits, except that
+ *   the integer part is never rounded away (1020.3 → "1020", 999.96 → "1000"); then zeros
+ *   at the end of the fractional part are dropped, never those of the integer part
+ *   (100 → "100", 99.96 → "100", 0.0540 → "0.054", 1.50 → "1.5").
+ * - |x| < 1e-3 or |x| ≥ 1e6 (also after rounding): scientific, `digits` significant digits in
+ *   the mantissa with its trailing zeros dropped, exponent without "+" (1e-7 → "1e-7",
+ *   1e6 → "1e6", -2.5e7 → "-2.5e7").
+ * - No thousands separators (values copy into files and the CLI as they are); the minus sign
+ *   is ASCII "-".
+ * @param {unknown} x the value (in whatever unit the caller prints beside it)
+ * @param {number} digits significant digits, ≥ 1
+ * @returns {string}
+ */
 export function fmt(x, digits = 3) {
   if (x === null || x === undefined || Number.isNaN(x)) return "–";
   if (typeof x !== "number") return String(x);
+  if (x === Infinity) return "∞";
+  if (x === -Infinity) return "-∞";
   if (x === 0) return "0";
   const a = Math.abs(x);
-  if (a >= 1e7 || a < 1e-3) return x.toExponential(digits - 1);
-  if (a >= 10 ** digits) return Math.round(x).toLocaleString("en-US");
-  return x.toPrecision(digits).replace(/\.?0+$/, "").replace(/^-0$/, "0");
+  if (a >= 1e-3 && a < 1e6) {
+    const decimals = Math.max(0, digits - 1 - Math.floor(Math.log10(a)));
+    let s = x.toFixed(Math.min(decimals, 100));
+    if (s.includes(".")) s = s.replace(/0+$/, "").replace(/\.$/, "");
+    if (Math.abs(Number(s)) < 1e6) return s === "-0" ? "0" : s;
+  }
+  const [mant, exp] = x.toExponential(Math.max(0, digits - 1)).split("e");
+  const m = mant.includes(".") ? mant.replace(/0+$/, "").replace(/\.$/, "") : mant;
+  return `${m}e${exp.replace("+", "")}`;
 }
 
 export const fmtSigned = (x, d = 3) => (x > 0 ? "+" : "") + fmt(x, d);
