@@ -117,21 +117,64 @@ def warm_up(system: RobotSystem) -> None:
     mhs_timeline(EdgeMap(np.zeros((1, 6)), np.zeros(1), np.ones(1), 1.0), f)
 
 
-def nominal_alpha(alpha: np.ndarray, nominal: Nominal) -> float:
-    """alpha_nom for the normalisation alpha_hat = alpha / alpha_nom (must be > 0)."""
-    if nominal == "first":
-        value, what = float(alpha[0]), "alpha at the first sample"
-    elif nominal == "max":
-        value, what = float(alpha.max()), "the largest alpha of the trajectory"
-    else:
-        value, what = float(nominal), "the given nominal value"
-    if not (np.isfinite(value) and value > 0):
-        raise InputError(
-            f"cannot normalise: {what} is {value:.6g} (must be > 0)",
-            field="nominal",
-            hint="the start pose already tips; use --nominal max or a positive value",
+@dataclass(frozen=True)
+class Normalisation:
+    """alpha_nom (> 0, same unit as alpha: kg m^2 N m) and where it came from.
+
+    used : ``"first"``, ``"max"``, ``"max_abs"`` or ``"value"``; note : why the requested rule
+    was not used (None when it was)."""
+
+    alpha_nom: float
+    used: str
+    note: str | None = None
+
+
+def normalisation(alpha: np.ndarray, nominal: Nominal) -> Normalisation:
+    """alpha_nom for alpha_hat = alpha / alpha_nom (SPEC §4), always > 0.
+
+    ``"first"``: alpha at the first sample; ``"max"``: the most stable sample (largest alpha);
+    a number: itself (must be positive and finite, else :class:`InputError`).  A motion that
+    already tips where the requested rule looks has no positive value there; it is a valid,
+    unstable input, so the scale falls back, and the summary says so: from ``"first"`` to the
+    most stable sample when some sample is stable, and from there to max |alpha| when every
+    sample tips (the worst sample is then alpha_hat = -1; 1 when all alpha are 0).  A positive
+    alpha_nom keeps the sign of alpha, so the verdict (alpha < 0 tips) never depends on it.
+    """
+    if not isinstance(nominal, str):
+        value = float(nominal)
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(
+                f"cannot normalise: the given nominal value is {value:.6g} (must be > 0)",
+                field="nominal",
+                hint="give first, max or a positive alpha_nom",
+            )
+        return Normalisation(value, "value")
+    first, best = float(alpha[0]), float(np.max(alpha))
+    if nominal == "first" and first > 0:
+        return Normalisation(first, "first")
+    if best > 0:
+        if nominal == "max":
+            return Normalisation(best, "max")
+        return Normalisation(
+            best,
+            "max",
+            f"alpha at the first sample is {first:.6g} <= 0 (the start pose already tips): "
+            f"alpha_hat normalised by the most stable sample, alpha_nom = {best:.6g}",
         )
-    return value
+    worst = float(np.max(np.abs(alpha)))
+    scale = worst if np.isfinite(worst) and worst > 0 else 1.0
+    where = "the first sample" if nominal == "first" else "the most stable sample"
+    return Normalisation(
+        scale,
+        "max_abs",
+        f"every sample tips (alpha <= 0, {where} too): alpha_hat normalised by max |alpha| "
+        f"= {scale:.6g}, so the worst sample is -1",
+    )
+
+
+def nominal_alpha(alpha: np.ndarray, nominal: Nominal) -> float:
+    """alpha_nom for the normalisation alpha_hat = alpha / alpha_nom (> 0; :func:`normalisation`)."""
+    return normalisation(alpha, nominal).alpha_nom
 
 
 def platform_terms(
@@ -309,12 +352,14 @@ def analyze(
     m_held = held_mass(payloads, traj.t)
     if payloads:
         margin_mm = margin_mm * em.total_weight / (em.total_weight + m_held * system.gravity)
-    a_nom = nominal_alpha(alpha, options.nominal)
+    norm = normalisation(alpha, options.nominal)
+    a_nom = norm.alpha_nom
     alpha_hat = alpha / a_nom
     k = int(np.argmin(alpha_hat))
     intervals = unstable_intervals(traj.t, alpha, crit)
     summary: dict[str, Any] = {
         "verdict": "unstable" if intervals else "stable",
+        "unstable_at_start": bool(alpha[0] < 0),
         "min_alpha_hat": float(alpha_hat[k]),
         "t_min_alpha_hat": float(traj.t[k]),
         "critical_edge_at_min": int(crit[k] + 1),
@@ -325,6 +370,8 @@ def analyze(
         "duration_s": float(traj.t[-1] - traj.t[0]),
         "alpha_nom": a_nom,
         "nominal": options.nominal,
+        "nominal_used": norm.used,
+        "nominal_note": norm.note,
         "total_mass_kg": em.total_weight / system.gravity,
         "system": system.name,
         "parameters": params.name,
@@ -332,7 +379,7 @@ def analyze(
         "derived": list(traj.derived),
         "derivative_method": traj.derivative_method,
         "assumptions": list(system.assumptions),
-        "warnings": list(params.warnings),
+        "warnings": [*params.warnings, *([norm.note] if norm.note else [])],
     }
     extra: dict[str, np.ndarray] = {}
     if pm is not None:

@@ -104,8 +104,10 @@ def list_analyses(
         q = q.where(Analysis.created_at < created_before)
     total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
     if order == "flagged_first":
+        # failed first (someone must act on the reason), then the operators' queue, then flagged
+        failed = case((Analysis.status == "failed", 0), else_=1)
         pending = case((Analysis.review_state == "pending", 0), else_=1)
-        q = q.order_by(pending, Analysis.flagged.desc(), Analysis.id.desc())
+        q = q.order_by(failed, pending, Analysis.flagged.desc(), Analysis.id.desc())
     else:
         q = q.order_by(Analysis.id.desc())
     rows = db.scalars(q.limit(limit).offset(offset))

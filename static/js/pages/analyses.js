@@ -1,4 +1,4 @@
-// Analyses list: flagged and pending first, verdict badges, min α̂, critical edges, filters.
+// Analyses list: failed (with the reason), then flagged and pending first, verdict badges, min α̂, critical edges, filters.
 import { api } from "../api.js";
 import { badge, empty, fmt, fmtTime, h, link, verdictBadge } from "../dom.js";
 import { trajectoryNames } from "../names.js";
@@ -55,12 +55,20 @@ export async function render(root) {
     return h("tr", { class: a.flagged ? "flagged" : "" },
       h("td", {}, link(`/analyses/${a.id}`, `#${a.id}`)),
       h("td", {}, link(`/analyses/${a.id}`, names.get(a.trajectory_id) || `trajectory ${a.trajectory_id}`)),
-      h("td", {}, verdictBadge(a), a.status === "running" ? h("progress", { value: a.progress, max: 1, "aria-label": "progress" }) : ""),
+      h("td", {}, verdictBadge(a), a.status === "running" ? h("progress", { value: a.progress, max: 1, "aria-label": "progress" }) : "",
+        a.status === "failed" ? failReason(a) : ""),
       h("td", { class: "num" }, fmt(a.min_alpha_hat)),
       h("td", { class: "num" }, fmt(a.min_margin_mm)),
       h("td", {}, edges.length ? edges.map((e) => `e${e}`).join(" → ") : (a.status === "done" ? "none" : "–")),
       h("td", {}, a.review_state === "none" ? h("span", { class: "muted" }, "–") : badge(a.review_state)),
       h("td", {}, fmtTime(a.created_at)));
+  }
+
+  // why it failed, shortened for the list (the analysis page shows all of it)
+  function failReason(a) {
+    const text = a.error?.message || "no reason recorded";
+    const short = text.length > 140 ? `${text.slice(0, 139)}…` : text;
+    return h("div", { class: "fail-reason", title: text }, short);
   }
 
   function pager(page) {
