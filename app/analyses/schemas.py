@@ -128,7 +128,9 @@ class AnalysisOut(Out):
 
 class ReviewIn(BaseModel):
     decision: Literal["approved", "rejected", "changes_requested"]
-    comment: str = Field("", max_length=10_000)
+    comment: str = Field(
+        "", max_length=10_000, description="why; required (not blank) to approve a flagged analysis"
+    )
 
 
 class ReviewOut(Out):

@@ -9,7 +9,7 @@ from sqlalchemy.orm import Session
 
 from app import audit
 from app.common import fetch
-from app.errors import Conflict
+from app.errors import Conflict, Unprocessable
 from app.models import Analysis, ParameterSetRevision, Review, SystemRevision, Trajectory
 from app.parameter_sets import service as parameter_sets
 from app.systems import service as systems
@@ -82,8 +82,18 @@ def get(db: Session, analysis_id: int) -> Analysis:
 
 
 def review(db: Session, analysis: Analysis, user_id: int, decision: str, comment: str) -> Review:
+    """Record an operator's decision on a finished analysis.  Approving a flagged one (it tips,
+    or comes below the warning threshold) needs a comment saying why it may run anyway: 422
+    naming ``body.comment`` otherwise (the dashboard also asks for a confirmation)."""
     if analysis.status != "done":
         raise Conflict(f"analysis {analysis.id} is {analysis.status}; only finished analyses are reviewed")
+    if decision == "approved" and analysis.flagged and not comment.strip():
+        why = "tips over" if analysis.verdict == "unstable" else "is below the warning threshold"
+        raise Unprocessable(
+            f"analysis {analysis.id} is flagged (the motion {why}): approving it needs a comment "
+            "saying why it may run",
+            errors=[{"field": "body.comment", "message": "required to approve a flagged analysis"}],
+        )
     rev = Review(analysis_id=analysis.id, user_id=user_id, decision=decision, comment=comment)
     db.add(rev)
     analysis.review_state = decision

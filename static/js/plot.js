@@ -70,6 +70,7 @@ export class PlotGroup {
     this.abort = null;
     this.timer = null;
     this.syncing = false;
+    this.range = null; // the zoomed x range {min, max} (s), null: the whole timeline
   }
 
   add(plot, columns) {
@@ -81,15 +82,32 @@ export class PlotGroup {
     if (this.abort) this.abort.abort();
     this.abort = new AbortController();
     const w = await fetchWindow(this.id, [...new Set(this.columns)], tMin, tMax, this.abort.signal);
-    if (tMin === null && tMax === null) this.full = w;
-    this.apply(w, tMin === null && tMax === null);
+    const whole = tMin === null && tMax === null;
+    if (whole) this.full = w;
+    this.range = whole ? null : { min: tMin, max: tMax };
+    this.apply(w, whole);
     return w;
   }
 
   // New data into the plots; the scale changes this causes are not user zooms.
   apply(w, reset) {
+    if (reset) this.range = null;
     this.syncing = true;
     try { this.onData(w, reset); } finally { this.syncing = false; }
+  }
+
+  // Put data into one plot of the group: the whole timeline resets the scales; a zoomed
+  // window keeps the x range the user chose (s). uPlot's setData(data, false) keeps the old
+  // data's index window (i0, i1), which points past the end of a shorter window's arrays:
+  // nothing was drawn and the cursor found no sample. setScale recomputes it (and the y range).
+  setData(plot, data, reset) {
+    const range = reset ? null : this.range || { min: plot.scales.x.min, max: plot.scales.x.max };
+    const syncing = this.syncing;
+    this.syncing = true;
+    try {
+      plot.setData(data, !range);
+      if (range) plot.setScale("x", range);
+    } finally { this.syncing = syncing; }
   }
 
   // Called from each plot's setScale hook.
@@ -104,6 +122,8 @@ export class PlotGroup {
   }
 
   reset() {
+    clearTimeout(this.timer);
+    if (this.abort) this.abort.abort();
     if (this.full) this.apply(this.full, true);
   }
 

@@ -90,7 +90,7 @@ export async function render(root, [idText], ctx) {
   const poly = new PolygonView(polygon, sysrev.warn_margin_mm);
   const polyCard = h("section", { class: "card", "aria-label": "support polygon" }, h("h2", {}, "Support polygon at the cursor"), poly.el,
     h("p", { class: "muted small" }, "Edge colour: margin M_i / (m g) — green safe, amber below the warning threshold, red tipping; thick: the critical edge (smallest α_i)."));
-  sideCol.append(polyCard, sceneCard, downloadsCard(a, traj, sysrev), await reviewCard(a, ctx, () => refreshReviews()));
+  sideCol.append(polyCard, sceneCard, downloadsCard(a, traj, sysrev), await reviewCard(a, ctx, edgeName, () => refreshReviews()));
 
   const mCols = Array.from({ length: nEdges }, (_, i) => `M_${i + 1}`);
   let segments = [];
@@ -101,8 +101,8 @@ export async function render(root, [idText], ctx) {
     const c = w.columns;
     segments = w.segments;
     const reset = full;
-    alphaPlot.setData(band ? [c.t, c.alpha_hat, c.alpha_hat_hi, c.alpha_hat_lo] : [c.t, c.alpha_hat], reset);
-    wrenchPlot.setData([c.t, ...WRENCH.map(([k]) => c[k])], reset);
+    group.setData(alphaPlot, band ? [c.t, c.alpha_hat, c.alpha_hat_hi, c.alpha_hat_lo] : [c.t, c.alpha_hat], reset);
+    group.setData(wrenchPlot, [c.t, ...WRENCH.map(([k]) => c[k])], reset);
     setEdgeData(c, reset);
     note.textContent = w.decimated
       ? `${w.n_window.toLocaleString()} of ${w.n_total.toLocaleString()} samples in view, shown as min/max of ${c.t.length / 2} buckets (no extreme hidden); zoom in for every sample.`
@@ -112,7 +112,7 @@ export async function render(root, [idText], ctx) {
   const setEdgeData = (c, reset) => {
     lastCols = c;
     const mm = edgeMode.value === "mm";
-    edgesPlot.setData([c.t, ...mCols.map((k) => (mm ? c[k].map((v) => (v === null ? null : (v / W) * 1000)) : c[k]))], reset);
+    group.setData(edgesPlot, [c.t, ...mCols.map((k) => (mm ? c[k].map((v) => (v === null ? null : (v / W) * 1000)) : c[k]))], reset);
   };
   edgeMode.addEventListener("change", () => {
     edgesPlot.axes[1].label = edgeMode.value === "mm" ? "margin (mm)" : "M_i (N·m)";
@@ -199,7 +199,23 @@ export function sentence(s, edgeName) {
     const edges = i.edges.length === 1 ? `the ${edgeName(i.edges[0])} edge` : `edges ${i.edges.map((e) => `e${e}`).join(" → ")}`;
     return `over ${edges} between ${fmt(i.t_start, 3)} s and ${fmt(i.t_end, 3)} s`;
   });
-  return `Tips ${parts.join("; and ")}; ${at}.`;
+  // a motion already tipping at its first sample: say that first (SPEC §4: α < 0 tips)
+  const lead = s.unstable_at_start ? "Unstable from the first sample: tips " : "Tips ";
+  return `${lead}${parts.join("; and ")}; ${at}.`;
+}
+
+// How α̂ was normalised, in words (core.analysis.normalisation: "first" falls back to the
+// most stable sample when the first already tips, and to max |α| when every sample tips).
+function nominalText(s) {
+  const used = s.nominal_used || (typeof s.nominal === "number" ? "value" : s.nominal);
+  const words = {
+    first: "α at the first sample",
+    max: "α of the most stable sample",
+    max_abs: "max |α| (every sample tips)",
+    value: "the given value",
+  }[used] || String(s.nominal);
+  const instead = s.nominal_note && s.nominal === "first" ? ", instead of the first sample, which already tips" : "";
+  return `${fmt(s.alpha_nom, 4)} = ${words}${instead}`;
 }
 
 function summaryCard(a, s, edgeName, sysrev) {
@@ -212,7 +228,7 @@ function summaryCard(a, s, edgeName, sysrev) {
       kv("min margin", `${fmt(s.min_margin_mm, 4)} mm at ${fmt(s.t_min_margin_mm, 4)} s`),
       kv("warning threshold", sysrev.warn_alpha_hat !== null ? `α̂ < ${fmt(sysrev.warn_alpha_hat)}` : sysrev.warn_margin_mm !== null ? `margin < ${fmt(sysrev.warn_margin_mm)} mm` : "none set"),
       kv("motion", `${fmt(s.duration_s, 4)} s, ${s.samples.toLocaleString()} samples`),
-      kv("α_nom", `${fmt(s.alpha_nom, 4)} (${s.nominal})`),
+      kv("α_nom", nominalText(s)),
       kv("total mass", `${fmt(s.total_mass_kg, 4)} kg`),
       kv("system", s.system), kv("parameters", `${s.parameters}${s.parameters_label ? ` — ${s.parameters_label}` : ""}`),
       kv("computed", `${fmt(a.compute_s * 1000, 3)} ms, ${fmtTime(a.finished_at)}`)),
@@ -233,7 +249,7 @@ function downloadsCard(a, traj, sysrev) {
       h("li", {}, h("a", { href: `${API}/parameter-set-revisions/${a.parameter_set_revision_id}`, download: `parameters_${a.parameter_set_revision_id}.json` }, "Parameter set revision (JSON)"))));
 }
 
-async function reviewCard(a, ctx, onReviewed) {
+async function reviewCard(a, ctx, edgeName, onReviewed) {
   const card = h("section", { class: "card review", "aria-label": "review" });
   const history = h("ol", { class: "history" });
   const loadHistory = async () => {
@@ -245,22 +261,56 @@ async function reviewCard(a, ctx, onReviewed) {
   card.append(h("h2", {}, "Review"), a.flagged ? h("p", {}, "This motion is flagged: an operator's decision is needed before it runs.") : h("p", { class: "muted" }, "Not flagged; a review is optional."));
   if (canReview) {
     const err = h("div");
-    const comment = h("textarea", { id: "review-comment", rows: 3, maxlength: 10000, placeholder: "What did you check? What must change?" });
+    const hintId = "review-comment-hint";
+    const comment = h("textarea", { id: "review-comment", rows: 3, maxlength: 10000, placeholder: "What did you check? What must change?", "aria-describedby": hintId });
+    const hint = h("p", { class: "small muted", id: hintId }, a.flagged ? "Approving a flagged motion needs a comment: say why it may run." : "");
+    const confirmBox = h("div");
     const choice = (value, label) => h("label", { class: "radio" }, h("input", { type: "radio", name: "decision", value, required: true }), label);
-    const form = h("form", { onsubmit: async (e) => {
-      e.preventDefault();
-      err.replaceChildren();
-      const decision = new FormData(form).get("decision");
+    const send = async (decision) => {
       try {
         await api(`/analyses/${a.id}/reviews`, { method: "POST", body: { decision, comment: comment.value } });
         toast(`Review saved: ${decision.replace("_", " ")}`);
         form.reset();
+        confirmBox.replaceChildren();
+        submit.hidden = false;
         await Promise.all([loadHistory(), onReviewed()]);
-      } catch (e2) { err.replaceChildren(problemView(e2)); }
+      } catch (e2) { err.replaceChildren(problemView(e2)); confirmBox.replaceChildren(); submit.hidden = false; }
+    };
+    // Approving a flagged motion: a comment, then an explicit confirmation (the API also
+    // refuses it without a comment: 422 naming body.comment).
+    const askConfirmation = () => {
+      const yes = h("button", { type: "button", class: "danger", id: "confirm-approve", onclick: () => { yes.disabled = true; send("approved"); } }, "Yes, approve this flagged motion");
+      const no = h("button", { type: "button", class: "cancel", onclick: () => { confirmBox.replaceChildren(); submit.hidden = false; submit.focus(); } }, "Cancel");
+      confirmBox.replaceChildren(h("div", { class: "confirm", role: "alertdialog", "aria-labelledby": "confirm-approve-text" },
+        h("p", { id: "confirm-approve-text" }, h("strong", {}, "Approve a flagged motion? "),
+          a.verdict === "unstable" ? "" : "It comes below the warning threshold. ",
+          a.summary ? sentence(a.summary, edgeName) : "", " Approve it to run anyway?"),
+        h("div", { class: "actions" }, yes, no)));
+      submit.hidden = true; // one way on: confirm or cancel
+      yes.focus();
+    };
+    const form = h("form", { onsubmit: (e) => {
+      e.preventDefault();
+      err.replaceChildren();
+      confirmBox.replaceChildren();
+      comment.removeAttribute("aria-invalid");
+      const decision = new FormData(form).get("decision");
+      if (decision === "approved" && a.flagged) {
+        if (!comment.value.trim()) {
+          comment.setAttribute("aria-invalid", "true");
+          err.replaceChildren(h("p", { class: "field-error", role: "alert" }, "A comment is required to approve a flagged motion: say why it may run."));
+          comment.focus();
+          return;
+        }
+        askConfirmation();
+        return;
+      }
+      send(decision);
     } },
       h("fieldset", {}, h("legend", {}, "Decision"), choice("approved", "Approve"), choice("changes_requested", "Request changes"), choice("rejected", "Reject")),
-      h("label", { for: "review-comment" }, "Comment"), comment, err,
-      h("button", { type: "submit", class: "primary" }, "Submit review"));
+      h("label", { for: "review-comment" }, "Comment", a.flagged ? h("span", { class: "muted small" }, " (required to approve)") : ""), comment, hint, err, confirmBox);
+    const submit = h("button", { type: "submit", class: "primary" }, "Submit review");
+    form.append(submit);
     card.append(form);
   } else {
     card.append(h("p", { class: "muted small" }, `Your role (${ctx.user.role}) may read reviews; operators and admins decide.`));
