@@ -27,8 +27,24 @@ _STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
 _LONG_INT = re.compile(rb"(?<![\w.+-])-?\d{%d,}(?![\w.])" % (MAX_INT_DIGITS + 1))
 
 
-class _TooManyDigits(ValueError):
-    pass
+class _Refused:
+    """Stands in for a literal JSON does not allow (``NaN``) or we refuse (a huge integer), so
+    that the parse finishes and the offending field's path can be named."""
+
+    def __init__(self, literal: str) -> None:
+        self.literal = literal
+
+
+def _path_of_refused(node: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str, ...], _Refused] | None:
+    """Depth first (the document is at most :data:`MAX_DEPTH` deep): the first refused literal."""
+    if isinstance(node, _Refused):
+        return path, node
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, child in items:
+        found = _path_of_refused(child, (*path, str(key)))
+        if found is not None:
+            return found
+    return None
 
 
 def _where(body: bytes, pos: int) -> tuple[int, int]:
@@ -38,10 +54,14 @@ def _where(body: bytes, pos: int) -> tuple[int, int]:
     return line, column
 
 
-def _refuse(body: bytes, pos: int, problem: str, hint: str) -> Unprocessable:
+def _refuse(
+    body: bytes, pos: int, problem: str, hint: str, path: tuple[str, ...] = ()
+) -> Unprocessable:
     line, column = _where(body, pos)
-    detail = f"request body is not acceptable JSON: {problem} at line {line}, column {column}; {hint}"
-    entry = {"field": "body", "line": line, "column": column, "offset": pos, "message": problem, "hint": hint}
+    field = ".".join(("body", *path))
+    named = f" in {'.'.join(path)}" if path else ""
+    detail = f"request body is not acceptable JSON: {problem}{named} at line {line}, column {column}; {hint}"
+    entry = {"field": field, "line": line, "column": column, "offset": pos, "message": problem, "hint": hint}
     return Unprocessable(detail, errors=[entry])
 
 
@@ -63,16 +83,6 @@ def _too_deep(masked: bytes) -> int | None:
     return at if over[at] else None
 
 
-def _reject_constant(name: str) -> None:
-    raise ValueError(name)
-
-
-def _parse_int(literal: str) -> int:
-    if len(literal.lstrip("-")) > MAX_INT_DIGITS:
-        raise _TooManyDigits(literal)
-    return int(literal)
-
-
 def check_json(body: bytes) -> Any:
     """The parsed document, or :class:`~app.errors.Unprocessable` naming what is wrong where:
     not UTF-8, nesting deeper than :data:`MAX_DEPTH`, an integer of more than
@@ -91,25 +101,29 @@ def check_json(body: bytes) -> Any:
             f"arrays/objects nested more than {MAX_DEPTH} levels deep",
             "flatten the document; no field of this API nests that deep",
         )
+    refused: list[_Refused] = []
+
+    def refuse(literal: str) -> _Refused:
+        refused.append(_Refused(literal))
+        return refused[-1]
+
+    def parse_int(literal: str) -> int | _Refused:
+        return refuse(literal) if len(literal.lstrip("-")) > MAX_INT_DIGITS else int(literal)
+
     try:
-        return json.loads(text, parse_int=_parse_int, parse_constant=_reject_constant)
-    except _TooManyDigits:
-        m = _LONG_INT.search(masked)
-        raise _refuse(
-            body,
-            m.start() if m else 0,
-            f"an integer with more than {MAX_INT_DIGITS} digits",
-            "send numbers that fit a 64-bit float or integer",
-        ) from None
+        document = json.loads(text, parse_int=parse_int, parse_constant=refuse)
     except json.JSONDecodeError as e:
         pos = len(text[: e.pos].encode("utf-8"))
         raise _refuse(body, pos, e.msg, "fix the JSON syntax there") from None
-    except ValueError as e:  # NaN, Infinity, -Infinity (what _reject_constant raised)
-        token = str(e)
-        m = re.search(rb"(?<![\w\"])-?" + re.escape(token.lstrip("-").encode()) + rb"(?![\w])", masked)
-        raise _refuse(
-            body,
-            m.start() if m else 0,
-            f"{token} is not a JSON number",
-            "send a finite number, or null where the field allows it",
-        ) from None
+    found = _path_of_refused(document) if refused else None
+    if found is None:
+        return document
+    path, first = found
+    if first.literal.lstrip("-").isdigit():
+        m = _LONG_INT.search(masked)
+        problem = f"an integer with more than {MAX_INT_DIGITS} digits"
+        raise _refuse(body, m.start() if m else 0, problem, "send numbers that fit a 64-bit float", path)
+    token = first.literal.lstrip("-").encode()
+    m = re.search(rb"(?<![\w\"])-?" + re.escape(token) + rb"(?![\w])", masked)
+    hint = "send a finite number, or null where the field allows it"
+    raise _refuse(body, m.start() if m else 0, f"{first.literal} is not a JSON number", hint, path)

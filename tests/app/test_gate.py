@@ -138,7 +138,7 @@ def test_a_5000_digit_integer_is_refused_naming_it(service: Service) -> None:
     problem = _post_raw(service, b'{\n  "document": {},\n  "warn_alpha_hat": ' + b"7" * 5000 + b"\n}")
     err = problem["errors"][0]
     assert "digits" in problem["detail"]
-    assert (err["line"], err["column"]) == (3, 21)
+    assert (err["field"], err["line"], err["column"]) == ("body.warn_alpha_hat", 3, 21)
 
 
 def test_a_syntax_error_names_line_and_column(service: Service) -> None:
@@ -150,8 +150,9 @@ def test_a_syntax_error_names_line_and_column(service: Service) -> None:
 
 def test_nan_is_not_json(service: Service) -> None:
     problem = _post_raw(service, b'{"document": {}, "warn_alpha_hat": NaN}')
-    assert "NaN is not a JSON number" in problem["detail"]
+    assert "NaN is not a JSON number in warn_alpha_hat" in problem["detail"]
     assert problem["errors"][0]["column"] == 36
+    assert problem["errors"][0]["field"] == "body.warn_alpha_hat"
 
 
 def test_a_good_document_still_works_and_is_parsed_once(service: Service) -> None:

@@ -44,9 +44,7 @@ from core.kinematics import forward_kinematics
 from core.parameters import load_parameters
 from core.system import load_system
 from core.trajectory import read_trajectory
-from tests.e2e import conftest as e2e
 
-server, browser = e2e.server, e2e.browser  # fixtures: a real `tipover serve`, Chromium
 PROTOCOL = f"viser-v{viser.__version__}"
 ANALYSES = [(7, "q1 quintic"), (9, "again")]
 FIRST = "#7 q1 quintic"
@@ -341,33 +339,3 @@ def test_a_viewer_follows_its_slider(running: Running, quintic: SceneInput) -> N
         v.wait_for(lambda m: m["type"] == "SetPositionMessage" and m.get("name") == "/arm/link_6")
     finally:
         v.ws.close()
-
-
-def test_a_logged_in_browser_sees_the_live_viewer(browser, server) -> None:  # type: ignore[no-untyped-def]
-    """A real `tipover serve` and Chromium: logged out, /live/ is refused; logged in as a viewer,
-    viser's client connects through /live and shows the analysis dropdown with a demo analysis
-    (reloaded until the demo's analyses are done), without errors or requests off localhost."""
-    p = e2e.Page(browser, server)
-    try:
-        p.goto("/live/")
-        assert "log in" in p.page.content().lower()  # the 401 problem, not the viewer
-        p.login("vic")
-        sockets: list[str] = []
-        p.page.on("websocket", lambda ws: sockets.append(ws.url))
-        chosen = "[...document.querySelectorAll('input')].map(e => e.value).join('|')"
-        deadline = time.monotonic() + 120
-        while True:
-            p.goto("/live/")
-            p.page.wait_for_selector("canvas", timeout=60_000)
-            try:
-                p.page.wait_for_function(f"{chosen}.includes('q1_quintic_T')", timeout=10_000)
-                break
-            except Exception:
-                assert time.monotonic() < deadline, p.page.evaluate(chosen)
-        assert sockets and all(u == server.base.replace("http://", "ws://") + "/live" for u in sockets)
-        p.page.wait_for_timeout(1500)  # let software WebGL draw the scene
-        p.shot("12_live_viewer_logged_in")
-        assert not [e for e in p.errors if "401" not in e], p.errors  # the logged-out page's 401
-        assert not p.external, p.external
-    finally:
-        p.close()

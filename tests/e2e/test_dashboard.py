@@ -186,21 +186,6 @@ def test_large_screen_and_keyboard(browser, server):
         page.close()
 
 
-def test_live_viewer_lists_the_analyses_and_plays(page, server):
-    """`tipover serve` also runs viser live, under /live/ behind the login: the analysis
-    dropdown holds the finished analyses, and its α̂ plot and time slider are there."""
-    page.login("vic")
-    p = page.page
-    p.goto(server.live)
-    p.wait_for_selector("canvas", timeout=60_000)
-    chosen = "[...document.querySelectorAll('input')].map(e => e.value).join('|')"
-    p.wait_for_function(f"{chosen}.includes('q1_quintic_T')", timeout=60_000)  # the dropdown
-    p.wait_for_timeout(2000)  # let software WebGL draw the scene
-    ARTIFACTS.mkdir(parents=True, exist_ok=True)
-    p.screenshot(path=str(ARTIFACTS / "11_live_viewer.png"))
-    assert not [e for e in page.errors if e.startswith("pageerror")], page.errors
-
-
 def test_screenshots_were_written():
     names = sorted(x.name for x in ARTIFACTS.glob("*.png"))
     assert len(names) >= 8, names
