@@ -23,6 +23,7 @@ passes its own) and never update a stored blob: a key's bytes never change.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import tempfile
 from dataclasses import dataclass
@@ -37,6 +38,8 @@ from app.errors import StorageError
 from app.models import Blob
 
 Bind = Session | Connection | Engine
+
+log = logging.getLogger("tipover")
 
 
 def _engine(bind: Bind) -> Engine:
@@ -132,10 +135,15 @@ def get(bind: Session | Connection, key: str) -> bytes:
 def read_file(root: Path, key: str, size: int | None) -> bytes:
     """The bytes of the file under ``root`` for ``key``, checked against the stored ``size``."""
     path = _path(root, key)
+    # the message reaches API callers (an analysis's failure): it names the file below the
+    # data directory, never the server's absolute paths (the log has them)
+    shown = f"<data dir>/{path.relative_to(root.parent)}" if root.parent in path.parents else path.name
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        raise StorageError(f"blob {key} is missing: no file {path}") from None
+        log.error("blob %s is missing: no file %s", key, path)
+        raise StorageError(f"blob {key} is missing: no file {shown}") from None
     if size is None or len(data) != size:
-        raise StorageError(f"blob {key} is damaged or unknown: {path} has {len(data)} bytes, stored {size}")
+        log.error("blob %s is damaged or unknown: %s has %d bytes, stored %s", key, path, len(data), size)
+        raise StorageError(f"blob {key} is damaged or unknown: {shown} has {len(data)} bytes, stored {size}")
     return data

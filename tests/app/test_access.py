@@ -164,7 +164,9 @@ BODIES: dict[tuple[str, str], Body] = {
     ("POST", f"{API}/identifications"): lambda e, _: identification_request(),
     ("POST", f"{API}/analyses"): lambda e, _: {"json": {"trajectory_id": e.ids["trajectory_id"]}},
     ("POST", f"{API}/advice"): lambda e, _: {"json": {"trajectory_id": e.ids["trajectory_id"]}},
-    ("POST", f"{API}/analyses/{{analysis_id}}/reviews"): lambda e, _: {"json": {"decision": "approved"}},
+    ("POST", f"{API}/analyses/{{analysis_id}}/reviews"): lambda e, _: {
+        "json": {"decision": "approved", "comment": "checked"}  # a flagged one needs a comment
+    },
     ("POST", f"{API}/users"): lambda e, role: {
         "json": {"username": f"new-{role}-{next(e.counter)}", "role": "viewer"}
     },

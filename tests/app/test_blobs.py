@@ -81,3 +81,5 @@ def test_a_lost_or_damaged_blob_file_is_an_error_not_wrong_bytes(service):
     assert run_worker(service, 5) == 5  # the demo's four and this one
     a = service.client.get(f"{API}/analyses/{aid}", headers=ed).json()
     assert a["status"] == "failed" and "stored arrays cannot be read" in a["error"]["message"], a
+    assert str(service.settings.data_dir.resolve()) not in str(a["error"]), a  # no server paths
+    assert "<data dir>/blobs/" in a["error"]["message"], a
