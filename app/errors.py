@@ -14,7 +14,7 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import FileResponse, JSONResponse, Response
 from pydantic import BaseModel, Field
 from sqlalchemy.exc import DataError
 from starlette.exceptions import HTTPException as StarletteHTTPException
@@ -122,6 +122,14 @@ def problem(
     return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
 
 
+def _wants_a_page(request: Request) -> bool:
+    """A browser navigating to a page address (not the API, a static file or the 3D client)."""
+    path = request.url.path
+    if request.method != "GET" or path.startswith(("/api/", "/static/", "/viser/", "/live")):
+        return False
+    return "text/html" in request.headers.get("accept", "")
+
+
 def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(AppError)
     async def _app_error(_: Request, exc: AppError) -> JSONResponse:
@@ -152,7 +160,11 @@ def install_handlers(app: FastAPI) -> None:
         return problem(422, "Invalid input", f"the database cannot store a value of this request: {reason}")
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def _http(request: Request, exc: StarletteHTTPException) -> Response:
+        shell = getattr(request.app.state, "dashboard_shell", None)
+        if exc.status_code == 404 and shell is not None and _wants_a_page(request):
+            # a person's browser at an unknown page address: the dashboard's own 404 page
+            return FileResponse(shell, status_code=404, headers={"Cache-Control": "no-cache"})
         return problem(exc.status_code, str(exc.detail), str(exc.detail))
 
     @app.exception_handler(Exception)

@@ -84,6 +84,7 @@ def mount_dashboard(app: FastAPI, static: Path) -> None:
 
     for path in PAGES:
         pages.add_api_route(path, shell, methods=["GET"])
+    app.state.dashboard_shell = static / "index.html"  # also the 404 page of unknown addresses
 
     @pages.get("/viser/")
     def viser_page(request: Request, _: Reader) -> HTMLResponse:

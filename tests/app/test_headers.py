@@ -97,3 +97,15 @@ def test_viser_page_refuses_anything_but_a_stored_recording(service: Service, qu
 def test_viser_page_needs_a_login(service: Service) -> None:
     r = service.client.get("/viser/", params={"playbackPath": f"{API}/analyses/7/scene.viser"})
     assert r.status_code == 401
+
+
+def test_an_unknown_page_address_gets_the_dashboard_404_page(service: Service) -> None:
+    """A person's browser at an unknown address sees the dashboard's own "Page not found" (the
+    shell routes it), with status 404; programs still get problem+json."""
+    page = service.client.get("/no/such/page", headers={"Accept": "text/html,*/*;q=0.8"})
+    assert page.status_code == 404 and page.headers["content-type"].startswith("text/html")
+    assert page.headers["content-security-policy"] == PAGE_POLICY
+    assert b'<main id="main"' in page.content
+    for path, accept in (("/no/such/page", "application/json"), (f"{API}/nothing", "text/html")):
+        r = service.client.get(path, headers={"Accept": accept})
+        assert r.status_code == 404 and r.headers["content-type"].startswith("application/problem+json")
