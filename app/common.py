@@ -1,4 +1,4 @@
-"""Small shared pieces of the routers and services: paging, JSON hashing, lookups by id."""
+"""Small shared pieces of the routers and services: paging, sorting, JSON hashing, lookups by id."""
 
 from __future__ import annotations
 
@@ -10,9 +10,10 @@ from typing import Annotated, Any, Generic, TypeVar
 from annotated_types import Interval
 from fastapi import Query
 from pydantic import AfterValidator, BaseModel, ConfigDict, field_validator
+from sqlalchemy import String
 from sqlalchemy.orm import Session
 
-from app.errors import NotFound
+from app.errors import NotFound, Unprocessable
 
 T = TypeVar("T")
 M = TypeVar("M")
@@ -71,3 +72,31 @@ OffsetQ = Annotated[int, Query(ge=0, le=10**9, description="rows to skip")]
 
 def json_sha256(doc: Any) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+# Search text of the list routes: a part of a name, matched literally and case-insensitively.
+SearchQ = Annotated[str | None, Query(max_length=300, description="part of the name (any case)")]
+
+
+def sort_by(db: Session, sort: str | None, columns: dict[str, Any], tiebreak: Any) -> list[Any] | None:
+    """ORDER BY terms for ``sort`` (``field`` ascending, ``-field`` descending) from the
+    allow-list ``columns``, NULLs last in both directions, ties by ``tiebreak`` ascending;
+    None when no sort is asked for.  Text compares by code point on every database (PostgreSQL's
+    locale collation would order ``a-2`` and ``A`` differently from SQLite and from Python).
+    An unknown field is a 422 naming ``query.sort`` and the fields it may be."""
+    if sort is None:
+        return None
+    field = sort[1:] if sort.startswith("-") else sort
+    col = columns.get(field)
+    if col is None:
+        allowed = ", ".join(sorted(columns))
+        raise Unprocessable(
+            f"query.sort: cannot sort by {sort!r}",
+            errors=[
+                {"field": "query.sort", "message": f"must be one of {allowed}; '-' before it: descending"}
+            ],
+        )
+    if db.get_bind().dialect.name == "postgresql" and isinstance(col.type, String):
+        col = col.collate("C")
+    term = col.desc() if sort.startswith("-") else col.asc()
+    return [term.nulls_last(), tiebreak.asc()]

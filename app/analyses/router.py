@@ -13,11 +13,11 @@ from app.analyses import service
 from app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
 from app.analyses.stream import csv_chunks, json_chunks
 from app.analyses.timeline import TimelineWindowOut, window
-from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
+from app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
 from app.disposition import content_disposition
 from app.errors import Conflict
 from app.gate import api_router
-from app.models import Analysis, AnalysisResult, Review, SystemRevision
+from app.models import Analysis, AnalysisResult, Review, SystemRevision, Trajectory
 from app.security import DbDep, Reader, Reviewer, Runner
 from app.storage import timeline_from_parquet
 
@@ -65,6 +65,18 @@ async def create_analysis(
     return out
 
 
+ANALYSIS_SORT = {
+    "id": Analysis.id,
+    "created_at": Analysis.created_at,
+    "trajectory_name": Trajectory.name,
+    "status": Analysis.status,
+    "verdict": Analysis.verdict,
+    "min_alpha_hat": Analysis.min_alpha_hat,
+    "min_margin_mm": Analysis.min_margin_mm,
+    "review_state": Analysis.review_state,
+}
+
+
 @router.get("", response_model=Page[AnalysisOut])
 def list_analyses(
     db: DbDep,
@@ -80,9 +92,20 @@ def list_analyses(
     created_after: UtcDateTime | None = None,
     created_before: UtcDateTime | None = None,
     order: Literal["newest", "flagged_first"] = "newest",
+    q: SearchQ = None,
+    sort: Annotated[str | None, Query(max_length=40, description="column, '-column' descending")] = None,
 ) -> Page[AnalysisOut]:
-    """Filterable list; ``flagged=true&review_state=pending`` is the operators' queue."""
+    """Filterable list; ``flagged=true&review_state=pending`` is the operators' queue.  ``q``
+    searches the trajectory's name; ``sort`` one of ANALYSIS_SORT (NULLs last)."""
+    terms = sort_by(db, sort, ANALYSIS_SORT, Analysis.id)
+    search = q
     q = select(Analysis)
+    if search:
+        q = q.where(
+            Analysis.trajectory_id.in_(
+                select(Trajectory.id).where(Trajectory.name.icontains(search, autoescape=True))
+            )
+        )
     for col, value in (
         (Analysis.status, status),
         (Analysis.verdict, verdict),
@@ -103,7 +126,11 @@ def list_analyses(
     if created_before:
         q = q.where(Analysis.created_at < created_before)
     total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    if order == "flagged_first":
+    if terms is not None:
+        if sort and sort.lstrip("-") == "trajectory_name":
+            q = q.join(Trajectory, Trajectory.id == Analysis.trajectory_id)
+        q = q.order_by(*terms)
+    elif order == "flagged_first":
         # failed first (someone must act on the reason), then the operators' queue, then flagged
         failed = case((Analysis.status == "failed", 0), else_=1)
         pending = case((Analysis.review_state == "pending", 0), else_=1)

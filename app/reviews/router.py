@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
-from sqlalchemy import func, select
+from fastapi import Query
+from sqlalchemy import func, or_, select
 
-from app.common import Id, LimitQ, OffsetQ, Out, Page
+from app.common import Id, LimitQ, OffsetQ, Out, Page, SearchQ, sort_by
 from app.gate import api_router
 from app.models import Analysis, Review, Trajectory, User
 from app.security import DbDep, Reader
@@ -27,6 +28,16 @@ class ReviewHistoryOut(Out):
     created_at: datetime
 
 
+REVIEW_SORT = {
+    "id": Review.id,
+    "created_at": Review.created_at,
+    "analysis_id": Review.analysis_id,
+    "trajectory_name": Trajectory.name,
+    "username": User.username,
+    "decision": Review.decision,
+}
+
+
 @router.get("", response_model=Page[ReviewHistoryOut])
 def list_reviews(
     db: DbDep,
@@ -36,8 +47,13 @@ def list_reviews(
     decision: Literal["approved", "rejected", "changes_requested"] | None = None,
     user_id: Id | None = None,
     analysis_id: Id | None = None,
+    q: SearchQ = None,
+    sort: Annotated[str | None, Query(max_length=40, description="column, '-column' descending")] = None,
 ) -> Page[ReviewHistoryOut]:
-    """Newest first, with the reviewer's name and the trajectory reviewed."""
+    """Newest first, with the reviewer's name and the trajectory reviewed; ``q`` a part of the
+    trajectory's name or the reviewer's (any case); ``sort`` one of REVIEW_SORT."""
+    terms = sort_by(db, sort, REVIEW_SORT, Review.id) or [Review.id.desc()]
+    search = q
     q = (
         select(
             Review.id,
@@ -54,6 +70,13 @@ def list_reviews(
         .join(Trajectory, Trajectory.id == Analysis.trajectory_id)
         .join(User, User.id == Review.user_id)
     )
+    if search:
+        q = q.where(
+            or_(
+                Trajectory.name.icontains(search, autoescape=True),
+                User.username.icontains(search, autoescape=True),
+            )
+        )
     if decision is not None:
         q = q.where(Review.decision == decision)
     if user_id is not None:
@@ -61,6 +84,6 @@ def list_reviews(
     if analysis_id is not None:
         q = q.where(Review.analysis_id == analysis_id)
     total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    rows = db.execute(q.order_by(Review.id.desc()).limit(limit).offset(offset)).mappings()
+    rows = db.execute(q.order_by(*terms).limit(limit).offset(offset)).mappings()
     items = [ReviewHistoryOut.model_validate(dict(r)) for r in rows]
     return Page(items=items, total=total, limit=limit, offset=offset)

@@ -3,12 +3,12 @@ from __future__ import annotations
 from typing import Annotated
 
 import anyio
-from fastapi import Header, Request, Response
+from fastapi import Header, Query, Request, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from app import blobs
-from app.common import Id, LimitQ, OffsetQ, Page, UtcDateTime
+from app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
 from app.disposition import content_disposition
 from app.errors import Unprocessable
 from app.gate import api_router
@@ -137,6 +137,11 @@ async def _receive_and_store(
     return await anyio.to_thread.run_sync(store, limiter=_UPLOADS)
 
 
+TRAJECTORY_SORT = {
+    c: getattr(Trajectory, c) for c in ("id", "name", "n_samples", "n_joints", "duration_s", "created_at")
+}
+
+
 @router.get("", response_model=Page[TrajectoryOut])
 def list_trajectories(
     db: DbDep,
@@ -147,8 +152,16 @@ def list_trajectories(
     sha256: str | None = None,
     created_after: UtcDateTime | None = None,
     created_before: UtcDateTime | None = None,
+    q: SearchQ = None,
+    sort: Annotated[str | None, Query(max_length=40, description="column, '-column' descending")] = None,
 ) -> Page[TrajectoryOut]:
+    """Newest first; ``q`` a part of the name in any case (``name``: exact case); ``sort`` one
+    of TRAJECTORY_SORT."""
+    terms = sort_by(db, sort, TRAJECTORY_SORT, Trajectory.id) or [Trajectory.id.desc()]
+    search = q
     q = select(Trajectory)
+    if search:
+        q = q.where(Trajectory.name.icontains(search, autoescape=True))
     if name:
         q = q.where(Trajectory.name.contains(name, autoescape=True))
     if sha256:
@@ -158,7 +171,7 @@ def list_trajectories(
     if created_before:
         q = q.where(Trajectory.created_at < created_before)
     total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    rows = db.scalars(q.order_by(Trajectory.id.desc()).limit(limit).offset(offset))
+    rows = db.scalars(q.order_by(*terms).limit(limit).offset(offset))
     return Page(
         items=[TrajectoryOut.model_validate(r) for r in rows], total=total, limit=limit, offset=offset
     )
