@@ -280,6 +280,30 @@ def msz1_sensitivity(
     return out
 
 
+def nearest_edge_margin(
+    M: np.ndarray, weight: np.ndarray | float, t: np.ndarray | None = None
+) -> dict[str, Any]:
+    """The smallest nearest-edge margin over the motion (summary keys, issue 13).
+
+    M : (N, m) N m edge moments; weight : N, the weight actually carried at each sample
+    ((N,) with the held payloads, or one number).  Each edge's margin is M_i / weight in mm:
+    for a motion held still, the distance of the whole-system COM to edge i (SPEC §4), > 0
+    inside.  Returns ``min_nearest_edge_margin_mm`` (min over samples of the min over edges),
+    ``nearest_edge_at_min_margin`` (1-based) and, with ``t`` (s), ``t_min_nearest_edge_margin_mm``.
+    Unlike ``margin_mm`` (the edge with the smallest alpha_i, an inertia-weighted choice) this
+    is the edge nearest to tipping by distance.
+    """
+    mm = M * (1000.0 / np.asarray(weight, dtype=float).reshape(-1, 1))
+    k, i = np.unravel_index(int(np.argmin(mm)), mm.shape)
+    out: dict[str, Any] = {
+        "min_nearest_edge_margin_mm": float(mm[k, i]),
+        "nearest_edge_at_min_margin": int(i) + 1,
+    }
+    if t is not None:
+        out["t_min_nearest_edge_margin_mm"] = float(t[k])
+    return out
+
+
 def _runs(t: np.ndarray, mask: np.ndarray) -> list[dict[str, float]]:
     """First and last sample time (s) of each run of True samples."""
     edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.view(np.int8), [0]))))
@@ -352,6 +376,7 @@ def analyze(
     m_held = held_mass(payloads, traj.t)
     if payloads:
         margin_mm = margin_mm * em.total_weight / (em.total_weight + m_held * system.gravity)
+    nearest = nearest_edge_margin(M, em.total_weight + m_held * system.gravity, traj.t)
     norm = normalisation(alpha, options.nominal)
     a_nom = norm.alpha_nom
     alpha_hat = alpha / a_nom
@@ -363,7 +388,7 @@ def analyze(
         "min_alpha_hat": float(alpha_hat[k]),
         "t_min_alpha_hat": float(traj.t[k]),
         "critical_edge_at_min": int(crit[k] + 1),
-        "min_margin_mm": float(margin_mm.min()),
+        "min_margin_mm": float(margin_mm.min()),  # of the alpha-critical edge
         "t_min_margin_mm": float(traj.t[int(np.argmin(margin_mm))]),
         "unstable_intervals": intervals,
         "samples": int(traj.n_samples),
@@ -372,7 +397,10 @@ def analyze(
         "nominal": options.nominal,
         "nominal_used": norm.used,
         "nominal_note": norm.note,
-        "total_mass_kg": em.total_weight / system.gravity,
+        "total_mass_kg": em.total_weight / system.gravity,  # arm + lower bodies, without payload
+        "max_payload_held_kg": float(m_held.max()),
+        "carried_mass_kg": em.total_weight / system.gravity + float(m_held.max()),
+        **nearest,
         "system": system.name,
         "parameters": params.name,
         "parameters_label": params.label,
