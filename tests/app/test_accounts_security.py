@@ -11,7 +11,6 @@ import re
 import select
 import signal
 import socket
-import statistics
 import subprocess
 import sys
 import threading
@@ -140,27 +139,35 @@ def test_login_link_of_a_disabled_user_is_refused(service):
 # 9. Login: no user enumeration by time, failed logins throttled
 
 
-def test_login_time_does_not_tell_whether_the_user_exists(service):
-    """Ten tries of each kind, interleaved, each user and each kind from its own address (so
-    no throttling interferes); scrypt takes ~40 ms, a lookup of an unknown user ~2 ms."""
+def test_login_time_does_not_tell_whether_the_user_exists(service, monkeypatch):
+    """Every login does the same work, one scrypt of the same cost, whether the user is known,
+    unknown, disabled or has no password (on main an unknown user took ~2 ms against ~45 ms:
+    the lookup failed before any scrypt).  Counted, not timed: the real scrypt runs, wrapped."""
+    import hashlib
+
+    real = hashlib.scrypt
+    calls: list[tuple[int, int, int]] = []
+
+    def counted(password, *, salt, n, r, p, **kw):  # type: ignore[no-untyped-def]
+        calls.append((n, r, p))
+        return real(password, salt=salt, n=n, r=r, p=p, **kw)
+
     kinds = ("known", "unknown", "disabled", "no password")
-    for i in range(10):
-        add_user(service, f"known-{i}", password="the right password")
-        add_user(service, f"disabled-{i}", password="the right password", disabled=True)
-        add_user(service, f"no password-{i}")
-    times: dict[str, list[float]] = {k: [] for k in kinds}
+    add_user(service, "known-0", password="the right password")
+    add_user(service, "disabled-0", password="the right password", disabled=True)
+    add_user(service, "no password-0")
     clients = {k: TestClient(service.client.app, client=(f"10.0.0.{j}", 1)) for j, k in enumerate(kinds)}
-    for i in range(10):
-        for kind in kinds:
-            t0 = time.perf_counter()
-            r = clients[kind].post(
-                f"{API}/auth/login", json={"username": f"{kind}-{i}", "password": "wrong!"}
-            )
-            times[kind].append(time.perf_counter() - t0)
-            assert is_problem(r, 401), r.text
-    known = statistics.median(times["known"])
-    for kind in kinds[1:]:
-        assert statistics.median(times[kind]) >= 0.5 * known, (kind, times)
+    for kind in kinds:  # the dummy hash is made once, before the count starts
+        clients[kind].post(f"{API}/auth/login", json={"username": f"{kind}-0", "password": "warm-up"})
+    monkeypatch.setattr(hashlib, "scrypt", counted)
+    work: dict[str, list[tuple[int, int, int]]] = {}
+    for kind in kinds:
+        calls.clear()
+        r = clients[kind].post(f"{API}/auth/login", json={"username": f"{kind}-0", "password": "wrong!"})
+        assert is_problem(r, 401), r.text
+        work[kind] = list(calls)
+    assert work["known"] == [(2**14, 8, 1)], work
+    assert all(w == work["known"] for w in work.values()), work
 
 
 def test_failed_logins_are_throttled_per_username(service):

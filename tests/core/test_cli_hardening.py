@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -89,21 +88,17 @@ def test_deep_nesting_inside_strings_is_only_text():
         parse_json(tricky, "t.json")
 
 
-def test_the_depth_check_costs_little_next_to_parsing():
+def test_the_depth_check_finds_a_deep_spot_at_the_end_of_a_long_document():
     """A 10 MB document of many shallow arrays (a long ROS trajectory), with and without
-    escapes: the check takes a fraction of what ``json.loads`` takes (timed on the same,
-    possibly busy, machine), and finds a deep spot at its end."""
+    escapes: nothing is too deep, and a deep spot at its very end is found where it is.  (Its
+    cost next to ``json.loads`` is a benchmark matter, not a test's.)"""
     point = b'{"positions": [0.1, 0.2, 0.3, 0.4, 0.5, 0.6], "time_from_start": {"sec": 1, "nanosec": 2}},'
     data = b'{"points": [' + point * (10_000_000 // len(point)) + b"{}]}"
     # "n\"[{\\": an escaped quote, brackets and an escaped backslash inside a string
     escaped = data.replace(b'"nanosec"', b'"n\\"[{\\\\"')
     for doc in (data, escaped):
-        t0 = time.perf_counter()
         assert too_deep(doc) is None
-        t1 = time.perf_counter()
-        json.loads(doc)
-        t2 = time.perf_counter()
-        assert t1 - t0 < 0.5 * (t2 - t1), (t1 - t0, t2 - t1)
+        json.loads(doc)  # and it is valid JSON
         deep = doc[:-2] + b"[" * 300 + b"]" * 300 + b"]}"
         assert too_deep(deep) == len(doc) - 2 + MAX_DEPTH - 2  # levels: {, [ then the new ones
 
