@@ -50,6 +50,20 @@ def decimate_minmax(t: np.ndarray, y: np.ndarray, buckets: int) -> tuple[np.ndar
     return np.asarray(t, dtype=float)[k], np.asarray(y, dtype=float)[k]
 
 
+def plot_scales(t: np.ndarray, alpha_hat: np.ndarray) -> dict[str, dict[str, object]]:
+    """uPlot scales of the alpha_hat(t) plot, both fixed: x the motion's time span (s), y the
+    range of alpha_hat with 5 % padding.  Without a fixed x range viser's uPlot kept the
+    range of the placeholder data it was created with (all-zero x: uPlot widens a zero span
+    to 0..100), so the first analysis showed 0..100 s for a 1 s motion."""
+    t0, t1 = float(t[0]), float(t[-1])
+    y = np.asarray(alpha_hat, dtype=float)
+    pad = 0.05 * max(float(np.ptp(y)), 1e-3)
+    return {
+        "x": {"time": False, "auto": False, "range": (t0, max(t1, t0 + 1e-6))},
+        "y": {"auto": False, "range": (float(y.min()) - pad, float(y.max()) + pad)},
+    }
+
+
 @dataclass
 class _Shown:
     """The analysis on screen: its input, scene handles and decimated timeline."""
@@ -86,7 +100,7 @@ class ClientView:
             self.play = gui.add_button("Play", disabled=True)
             self.status = gui.add_markdown("Choose an analysis.")
             self.plot = gui.add_uplot(
-                data=(np.zeros(2), np.zeros(2), np.full(2, np.nan)),
+                data=(np.array([0.0, 1.0]), np.zeros(2), np.full(2, np.nan)),
                 series=(
                     {"label": "t (s)"},
                     {"label": "α̂", "stroke": "#2563eb", "width": 1.5},
@@ -128,9 +142,7 @@ class ClientView:
             self.shown_id = aid
             t0, t1 = float(inp.t[0]), float(inp.t[-1])
             step = max((t1 - t0) / min(max(len(inp.t) - 1, 1), SLIDER_STEPS), 1e-6)
-            pad = 0.05 * max(float(np.ptp(y)), 1e-3)
-            y_range = (float(y.min()) - pad, float(y.max()) + pad)
-            self.plot.scales = {"x": {"time": False}, "y": {"auto": False, "range": y_range}}
+            self.plot.scales = plot_scales(inp.t, y)
             self.slider.min, self.slider.max, self.slider.step = t0, max(t1, t0 + step), step
             self.slider.disabled = self.play.disabled = False
             self.slider.value = t0

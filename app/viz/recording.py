@@ -22,7 +22,7 @@ import numpy as np
 import viser
 
 from app.viz.relay import sealed_server
-from app.viz.scene import SceneInput, build_static, floor_height, update_frame
+from app.viz.scene import SceneInput, build_static, camera_framing, update_frame
 
 _lock = threading.Lock()
 _server: viser.ViserServer | None = None
@@ -86,10 +86,9 @@ def record_scene(inp: SceneInput, *, fps: float = 30.0, max_frames: int = 1500) 
         server = _recording_server()
         _clear(server)
         try:
-            start = np.zeros(2) if inp.pose_w_b is None else inp.pose_w_b[k[0], :2]
-            h = floor_height(inp.system)
-            server.initial_camera.look_at = (float(start[0]), float(start[1]), 0.6 * h)
-            server.initial_camera.position = (float(start[0]) + 1.4, float(start[1]) - 1.6, 1.8 * h)
+            position, look_at = camera_framing(inp)  # the polygon and the arm over the motion
+            server.initial_camera.look_at = tuple(float(v) for v in look_at)
+            server.initial_camera.position = tuple(float(v) for v in position)
             serializer = server.get_scene_serializer()
             handles = build_static(server.scene, inp, int(k[0]))
             for kj in k[1:]:

@@ -15,7 +15,11 @@ Scene tree (names carry the frame the node's pose is expressed in):
   ``/arm/flange/payload_j`` boxes while held.  Each ``/arm/link_k`` carries the bones from
   its origin to the origin of S_{k+1} (constant in S_k for MDH: RotX TransX first, then
   RotZ TransZ) and, for k >= 1, the joint housing along z_k;
-- ``/com`` the whole-system static COM projected on the floor (W);
+- ``/com`` the whole-system static COM projected on the floor (W), ``/com_drop`` the line
+  from the COM itself down to it; ``/zmp`` the ZMP on the floor (W, :func:`core.criteria.zmp_b`);
+- ``/polygon/e<i>/label`` "e<i> <margin> mm" (M_i / total weight at the frame's sample) and
+  ``/polygon/e<i>/key`` a dot in the edge's palette colour (:data:`EDGE_PALETTE`, the
+  dashboard's plots and shading use the same list); ``/time`` the sample's time in ms;
 - ``/floor`` a grid.
 
 Edge colours (per edge i, per sample): red when M_i < 0 (the weight and inertial forces tip
@@ -24,7 +28,9 @@ the system about that edge), amber when 0 <= M_i but within a warning threshold 
 weight) below ``warn_margin_mm``), green otherwise.  The critical edge (argmin alpha_i, the
 engine's ``critical_edge``) is drawn thicker.  Without thresholds there is no amber band.
 
-Box sizes, radii and the force scale are for display only; no computation uses them.
+Box sizes, radii and the force scale are for display only; no computation uses them.  The
+force arrow is 2 mm per N unless the motion's largest force would make it longer than
+:data:`ARROW_MAX_M`; then every frame uses the scale that fits (:attr:`SceneInput.force_scale`).
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
+from core.criteria import net_wrench_b, zmp_b
 from core.frames import homogeneous, rot_z
 from core.kinematics import forward_kinematics, link_offset
 from core.parameters import ParameterSet
@@ -53,6 +60,15 @@ EDGE_THICKNESS_M = 0.015
 CRITICAL_THICKNESS_M = 0.04
 FORCE_SCALE_M_PER_N = 0.002
 """Length of the wrench arrow: 2 mm per N (the reference arm's weight, 227 N, is 0.45 m)."""
+ARROW_MAX_M = 0.5
+"""The longest the wrench arrow gets, m (the force scale shrinks to fit the motion's peak)."""
+EDGE_PALETTE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#000000", "#D55E00", "#56B4E9", "#F0E442")
+"""Edge identity colours, e1 first (Okabe & Ito's colour-blind-safe set, ordered so that the
+look-alike pairs, the two blues and orange / vermillion / yellow, are not neighbouring edges);
+static/js/names.js ``EDGE_PALETTE`` is the same list (tests/app/test_viz.py checks)."""
+COM_RGB, ZMP_RGB = (17, 17, 17), (204, 121, 167)
+CAMERA_FOV_RAD = 75.0 * np.pi / 180.0
+"""viser's default vertical field of view (``InitialCameraConfig``), for the framing."""
 PAYLOAD_DENSITY = 1000.0
 """kg/m^3: a payload is drawn as a cube of water of its mass (display only)."""
 UPPER_BODY_FOOTPRINT = 0.6
@@ -164,6 +180,29 @@ class SceneInput:
         return np.where(self.edge_moments < 0, 2, np.where(near, 1, 0)).astype(np.int8)
 
     @cached_property
+    def force_scale(self) -> float:
+        """m per N of the wrench arrow: 2 mm/N, smaller when the motion's largest arm force
+        would give an arrow longer than ARROW_MAX_M."""
+        f = np.column_stack([self.columns[c] for c in ("fx", "fy", "fz")]).astype(float)
+        peak = float(np.nanmax(np.linalg.norm(f, axis=1), initial=0.0))
+        return FORCE_SCALE_M_PER_N if peak * FORCE_SCALE_M_PER_N <= ARROW_MAX_M else ARROW_MAX_M / peak
+
+    @cached_property
+    def zmp_b(self) -> np.ndarray | None:
+        """(N, 2) m: ZMP (x, y) in S_b on the floor (NaN without ground force), from the
+        engine's ``zmp_x_b, zmp_y_b`` columns when present, else :func:`core.criteria.zmp_b`
+        of the net wrench of a standing platform (arm load from the ``fx..mz`` columns plus
+        the lower bodies' weights); None for a moving platform without those columns (the
+        lower bodies' inertial forces are not in the timeline)."""
+        if all(c in self.columns for c in ("zmp_x_b", "zmp_y_b")):
+            return np.column_stack([self.columns["zmp_x_b"], self.columns["zmp_y_b"]]).astype(float)
+        if self.pose_w_b is not None or not all(c in self.columns for c in ("mx", "my", "mz")):
+            return None
+        f_0 = np.column_stack([self.columns[c] for c in ("fx", "fy", "fz", "mx", "my", "mz")])
+        F, N_O = net_wrench_b(self.system, f_0.astype(float))
+        return zmp_b(self.system, F, N_O)
+
+    @cached_property
     def critical(self) -> np.ndarray:
         """(N,) 0-based critical edge."""
         return np.asarray(self.columns["critical_edge"]).astype(np.int64) - 1
@@ -181,6 +220,10 @@ class SceneHandles:
     payloads: list[viser.BoxHandle]
     com: viser.CylinderHandle
     wrench: viser.ArrowsHandle
+    com_drop: viser.LineSegmentsHandle | None = None
+    zmp: viser.BoxHandle | None = None
+    labels: list[viser.LabelHandle] | None = None
+    time: viser.LabelHandle | None = None
 
 
 def floor_height(system: RobotSystem) -> float:
@@ -220,6 +263,44 @@ def p_b_com(
         first += m_j * (R_b[n] @ np.asarray(c_e, dtype=float) + p_b[n])
         mass += m_j
     return first / mass
+
+
+def hex_rgb(color: str) -> tuple[int, int, int]:
+    """ "#RRGGBB" -> (r, g, b) 0..255."""
+    return int(color[1:3], 16), int(color[3:5], 16), int(color[5:7], 16)
+
+
+def edge_label(i: int, margin_mm: float) -> str:
+    """The 3D label of edge i (1-based) with its margin M_i / (total weight), mm."""
+    return f"e{i} {margin_mm:+.0f} mm" if np.isfinite(margin_mm) else f"e{i}"
+
+
+def time_label(t: float) -> str:
+    """The time of a frame's sample in ms (0.054 s -> "t = 54 ms"; sub-ms sampling keeps a decimal)."""
+    ms = 1000.0 * t
+    return f"t = {ms:.0f} ms" if abs(ms - round(ms)) < 1e-6 else f"t = {ms:.1f} ms"
+
+
+def camera_framing(inp: SceneInput) -> tuple[np.ndarray, np.ndarray]:
+    """Initial camera (position, look_at) in W, m: looking from front-right-above at the
+    centre of the sphere around the support polygon and every arm joint origin over the
+    motion (platform pose included), far enough for that sphere to fill the view."""
+    system = inp.system
+    every = max(1, len(inp.t) // 200)
+    pts = []
+    for k in range(0, len(inp.t), every):
+        T_wb = T_w_b(system, None if inp.pose_w_b is None else inp.pose_w_b[k])
+        T_w0 = T_wb @ homogeneous(system.R_b_0, system.p_b_0)
+        _, p_0 = forward_kinematics(system, inp.q[k][None])
+        pts.append(p_0[0] @ T_w0[:3, :3].T + T_w0[:3, 3])
+        pts.append(system.polygon_b @ T_wb[:3, :3].T + T_wb[:3, 3])
+    p = np.vstack(pts)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    centre = (lo + hi) / 2
+    radius = max(float(np.linalg.norm(p - centre, axis=1).max()), 0.2)
+    view = np.array([1.0, -1.2, 0.9]) / np.linalg.norm([1.0, -1.2, 0.9])
+    distance = 1.02 * radius / np.sin(CAMERA_FOV_RAD / 2)
+    return centre + distance * view, centre
 
 
 def _wxyz(R: np.ndarray) -> np.ndarray:
@@ -288,8 +369,9 @@ def _add_platform(scene: viser.SceneApi, system: RobotSystem) -> viser.FrameHand
     return platform
 
 
-def _add_polygon(scene: viser.SceneApi, system: RobotSystem) -> tuple[viser.FrameHandle, list]:
+def _add_polygon(scene: viser.SceneApi, system: RobotSystem) -> tuple[viser.FrameHandle, list, list]:
     polygon = scene.add_frame("/polygon", show_axes=False)
+    labels = []
     p = system.polygon_b.copy()
     p[:, 2] += 0.002  # just above the floor grid
     centre = p.mean(axis=0)
@@ -307,10 +389,13 @@ def _add_polygon(scene: viser.SceneApi, system: RobotSystem) -> tuple[viser.Fram
         mid = (a + b) / 2
         out = mid - centre
         out[2] = 0.0
-        scene.add_label(
-            f"/polygon/e{i + 1}/label", f"e{i + 1}", position=mid + 0.08 * out / np.linalg.norm(out)
+        at = mid + 0.1 * out / np.linalg.norm(out)
+        labels.append(scene.add_label(f"/polygon/e{i + 1}/label", f"e{i + 1}", position=at))
+        key = hex_rgb(EDGE_PALETTE[i % len(EDGE_PALETTE)])
+        scene.add_icosphere(
+            f"/polygon/e{i + 1}/key", radius=0.018, color=key, position=at - 0.04 * out / np.linalg.norm(out)
         )
-    return polygon, edges
+    return polygon, edges, labels
 
 
 def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHandles:
@@ -318,7 +403,7 @@ def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHan
     system = inp.system
     scene.add_grid("/floor", width=4.0, height=4.0, cell_size=0.1, section_size=0.5)
     platform = _add_platform(scene, system)
-    polygon, edges = _add_polygon(scene, system)
+    polygon, edges, labels = _add_polygon(scene, system)
     arm, links = _add_arm(scene, inp)
     payloads = [
         scene.add_box(
@@ -330,7 +415,16 @@ def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHan
         )
         for j, (mass, com_e, _, _) in enumerate(inp.payloads)
     ]
-    com = scene.add_cylinder("/com", radius=0.03, height=0.004, color=(37, 99, 235))
+    com = scene.add_cylinder("/com", radius=0.035, height=0.006, color=COM_RGB)
+    scene.add_label("/com/label", "COM", position=(0.04, 0.0, 0.01))
+    com_drop = scene.add_line_segments(
+        "/com_drop", points=np.zeros((1, 2, 3)), colors=COM_RGB, thickness=0.006
+    )
+    zmp = None
+    if inp.zmp_b is not None:
+        zmp = scene.add_box("/zmp", color=ZMP_RGB, dimensions=(0.05, 0.05, 0.006))
+        scene.add_label("/zmp/label", "ZMP", position=(0.04, 0.0, 0.01))
+    time = scene.add_label("/time", "t", position=(0.0, 0.0, 2.0 * floor_height(system) + 0.3))
     wrench = scene.add_arrows(
         "/platform/wrench",
         points=np.zeros((1, 2, 3)),
@@ -339,7 +433,9 @@ def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHan
         head_radius=0.03,
         head_length=0.06,
     )
-    handles = SceneHandles(platform, polygon, arm, links, edges, payloads, com, wrench)
+    handles = SceneHandles(
+        platform, polygon, arm, links, edges, payloads, com, wrench, com_drop, zmp, labels, time
+    )
     update_frame(handles, inp, k)
     return handles
 
@@ -366,6 +462,18 @@ def update_frame(handles: SceneHandles, inp: SceneInput, k: int) -> None:
     loads = [(m, c) for (m, c, _, _), on in zip(inp.payloads, held, strict=True) if on]
     com_w = T_wb @ np.append(p_b_com(system, inp.params, inp.q[k], loads), 1.0)
     handles.com.position = (com_w[0], com_w[1], 0.003)
+    if handles.com_drop is not None:
+        handles.com_drop.points = np.array([[com_w[:3], [com_w[0], com_w[1], 0.003]]])
+    if handles.zmp is not None and inp.zmp_b is not None:
+        z = inp.zmp_b[k]
+        handles.zmp.visible = bool(np.isfinite(z).all())
+        if handles.zmp.visible:
+            zmp_w = T_wb @ np.array([z[0], z[1], -floor_height(system), 1.0])
+            handles.zmp.position = (zmp_w[0], zmp_w[1], 0.004)
+    for i, label in enumerate(handles.labels or []):
+        label.text = edge_label(i + 1, float(inp.edge_margin_mm[k, i]))
+    if handles.time is not None:
+        handles.time.text = time_label(float(inp.t[k]))
     f_0 = np.array([inp.columns[c][k] for c in ("fx", "fy", "fz")], dtype=float)
     f_b = system.R_b_0 @ -f_0  # the arm's load on the platform (thesis 3.38)
-    handles.wrench.points = np.array([[system.p_b_0, system.p_b_0 + FORCE_SCALE_M_PER_N * f_b]])
+    handles.wrench.points = np.array([[system.p_b_0, system.p_b_0 + inp.force_scale * f_b]])

@@ -270,3 +270,134 @@ def test_moving_platform_and_payload_in_the_recording(system, params):  # type: 
         assert nodes["/arm/flange/payload_1"]["visible"] == held, t[kj]
         moved += np.hypot(x[kj], y[kj]) > 0.5
     assert moved >= 5  # the check saw the platform far from where it started
+
+
+# --- issue 13 (defects 6-8): a readable scene -------------------------------------------------
+
+
+def test_com_moves_with_the_motion_as_the_engine_com(quintic, quintic_doc):  # type: ignore[no-untyped-def]
+    """/com is the engine's whole-system COM (core.criteria.system_com_b) projected on the
+    floor at each frame's sample, and /com_drop runs from that COM down to it."""
+    from core.criteria import system_com_b
+
+    t_frame, k = frame_samples(quintic.t, quintic.columns["alpha_hat"], FPS, 1500)
+    com_b = system_com_b(quintic.system, quintic.params.p_std, quintic.q[k])
+    h = 0.743  # S_b above the floor (SPEC §1), the platform stands at the origin
+    shown = []
+    for j, tj in enumerate(t_frame):
+        nodes = replay(quintic_doc, tj)
+        np.testing.assert_allclose(nodes["/com"]["position"][:2], com_b[j, :2], atol=1e-9)
+        drop = np.asarray(nodes["/com_drop"]["props"]["points"]).reshape(2, 3)
+        np.testing.assert_allclose(drop[0], com_b[j] + [0, 0, h], atol=1e-9)
+        np.testing.assert_allclose(drop[1, :2], com_b[j, :2], atol=1e-9)
+        shown.append(nodes["/com"]["position"][:2])
+    assert np.ptp(np.array(shown), axis=0).max() > 0.01  # it moves (> 1 cm) while the arm swings
+
+
+def test_zmp_on_the_floor_gives_the_engine_edge_moments(quintic, quintic_doc):  # type: ignore[no-untyped-def]
+    """The ZMP's signed distance to edge i times the vertical non-support force -F_z is the
+    engine's M_i (core/criteria.py: the ZMP leaves the polygon over edge i exactly when M_i < 0)."""
+    from core.criteria import edge_distances_b, net_wrench_b
+
+    c = quintic.columns
+    t_frame, k = frame_samples(quintic.t, c["alpha_hat"], FPS, 1500)
+    f_0 = np.column_stack([c[x] for x in ("fx", "fy", "fz", "mx", "my", "mz")])
+    F, _ = net_wrench_b(quintic.system, f_0)
+    m = quintic.system.n_edges
+    for tj, kj in zip(t_frame, k, strict=True):
+        nodes = replay(quintic_doc, tj)
+        zmp = nodes["/zmp"]["position"]
+        assert zmp[2] < 0.01  # on the floor
+        d = edge_distances_b(quintic.system, zmp[None, :2])[0]
+        M = np.array([c[f"M_{i + 1}"][kj] for i in range(m)])
+        np.testing.assert_allclose(d * -F[kj, 2], M, rtol=1e-7, atol=1e-6)
+
+
+def test_force_arrow_fits_and_points_as_the_arm_load(system, params):  # type: ignore[no-untyped-def]
+    """A fast swing: the arrow is the arm's force on the platform, R_b_0 (-f_0), at one scale
+    for every frame, and its longest is ARROW_MAX_M (not 2 mm/N off the screen)."""
+    from app.viz.scene import ARROW_MAX_M
+
+    t = np.linspace(0.0, 0.6, 301)
+    q = np.column_stack(
+        [2.5 * np.sin(2 * np.pi * 2.5 * t), np.full_like(t, 1.5), np.full_like(t, 1.5), 0 * t, 0 * t, 0 * t]
+    )
+    traj = from_arrays(t, q)
+    cols = analyze(system, params, traj).columns()
+    inp = SceneInput(system, t, q, cols, params)
+    f = np.column_stack([cols[x] for x in ("fx", "fy", "fz")])
+    assert np.linalg.norm(f, axis=1).max() * 0.002 > ARROW_MAX_M  # 2 mm/N would not fit
+    doc = decode(record_scene(inp, fps=20))
+    t_frame, k = frame_samples(t, cols["alpha_hat"], 20, 1500)
+    lengths, scales = [], []
+    for tj, kj in zip(t_frame, k, strict=True):
+        tail, head = np.asarray(replay(doc, tj)["/platform/wrench"]["props"]["points"]).reshape(2, 3)
+        f_b = system.R_b_0 @ -f[kj]
+        arrow = head - tail
+        u = f_b / np.linalg.norm(f_b)  # the points are float32 in the file
+        np.testing.assert_allclose(arrow / np.linalg.norm(arrow), u, atol=1e-6)
+        lengths.append(np.linalg.norm(arrow))
+        scales.append(np.linalg.norm(arrow) / np.linalg.norm(f_b))
+    np.testing.assert_allclose(scales, scales[0], rtol=1e-5)
+    assert max(lengths) <= ARROW_MAX_M * (1 + 1e-6)
+    assert max(lengths) == pytest.approx(
+        ARROW_MAX_M * np.linalg.norm(f[k], axis=1).max() / np.linalg.norm(f, axis=1).max()
+    )
+
+
+def test_labels_carry_margins_and_the_time_in_ms(quintic, quintic_doc):  # type: ignore[no-untyped-def]
+    c = quintic.columns
+    t_frame, k = frame_samples(quintic.t, c["alpha_hat"], FPS, 1500)
+    weight = (quintic.params.arm_mass + quintic.system.lower_mass) * quintic.system.gravity
+    for tj, kj in list(zip(t_frame, k, strict=True))[::4]:
+        nodes = replay(quintic_doc, tj)
+        assert nodes["/time"]["props"]["text"] == f"t = {1000 * quintic.t[kj]:.0f} ms"
+        for i in range(quintic.system.n_edges):
+            mm = 1000 * c[f"M_{i + 1}"][kj] / weight
+            assert nodes[f"/polygon/e{i + 1}/label"]["props"]["text"] == f"e{i + 1} {mm:+.0f} mm"
+
+
+def test_camera_frames_the_polygon_and_the_arm(quintic, quintic_doc):  # type: ignore[no-untyped-def]
+    """Every joint origin over the motion and every polygon corner lie inside the initial
+    view cone (viser's vertical field of view, 75 degrees, the narrower one on a wide view)."""
+    msgs = {m["type"]: m for _, m in quintic_doc["messages"] if "Camera" in m["type"]}
+    eye = np.array(msgs["SetCameraPositionMessage"]["position"])
+    look = np.array(msgs["SetCameraLookAtMessage"]["look_at"])
+    axis = (look - eye) / np.linalg.norm(look - eye)
+    _, p = forward_kinematics(quintic.system, quintic.q)
+    arm_w = p.reshape(-1, 3) * [1, -1, -1] + [0, 0, 0.743]  # S_0 in W: z down at the mount
+    pts = np.vstack([arm_w, quintic.system.polygon_b + np.array([0, 0, 0.743])])
+    v = pts - eye
+    angle = np.degrees(np.arccos(v @ axis / np.linalg.norm(v, axis=1)))
+    assert angle.max() < 37.5
+    assert angle.max() > 32  # and fills it (the old fixed camera: 29.5 degrees)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    np.testing.assert_allclose(look, (lo + hi) / 2, atol=0.05)  # aimed at the middle of it all
+    assert (v @ axis > 0).all()
+
+
+def test_dashboard_and_scene_share_the_edge_palette():  # type: ignore[no-untyped-def]
+    import re
+
+    from app.viz.scene import EDGE_PALETTE
+
+    js = (Path(__file__).resolve().parents[2] / "static/js/names.js").read_text()
+    m = re.search(r"EDGE_PALETTE = \[([^\]]*)\]", js)
+    assert m, "static/js/names.js exports EDGE_PALETTE"
+    assert tuple(re.findall(r'"(#[0-9A-Fa-f]{6})"', m[1])) == EDGE_PALETTE
+    # the pairs operators mixed up (e1 amber / e4 yellow, the two blues) are not neighbours
+    blues, warm = {"#0072B2", "#56B4E9"}, {"#E69F00", "#D55E00", "#F0E442"}
+    n = 6  # the Lynx polygon
+    for i in range(n):
+        pair = {EDGE_PALETTE[i], EDGE_PALETTE[(i + 1) % n]}
+        assert not (pair <= blues or pair <= warm), pair
+
+
+def test_live_plot_x_range_is_the_motion():  # type: ignore[no-untyped-def]
+    from app.viz.live import plot_scales
+
+    t = np.linspace(0.0, 1.0, 1001)
+    s = plot_scales(t, np.cos(t))
+    assert s["x"]["range"] == (0.0, 1.0) and s["x"]["auto"] is False
+    lo, hi = s["y"]["range"]
+    assert lo < np.cos(1.0) and hi > 1.0 and hi - lo < 0.6
