@@ -6,6 +6,7 @@ from fastapi import APIRouter, FastAPI, Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from app.advice.router import router as advice_router
+from app.analyses.retimed import router as retimed_router
 from app.analyses.router import router as analyses_router
 from app.analyses.timeline import TableCache
 from app.analyses.waiting import Waiters
@@ -151,6 +152,7 @@ def create_app(
         identifications_router,
         trajectories_router,
         analyses_router,
+        retimed_router,
         advice_router,
         reviews_router,
         users_router,

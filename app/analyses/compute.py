@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
 from app.models import ParameterSetRevision, SystemRevision, Trajectory
 from app.storage import timeline_to_parquet, trajectory_from_npz
 from core import AnalysisOptions, Payload, analyze, make_payload
+from core.advise_cli import RETIME_GUARD
+from core.advisor import Margin, advise_payload, advise_speed
 from core.errors import InputError
 from core.parameters import ParameterSet, parameters_from_dict
 from core.system import RobotSystem, load_system
+from core.trajectory import Trajectory as EngineTrajectory
 
 
 @dataclass(frozen=True)
@@ -83,6 +86,50 @@ def options_payloads(options: dict[str, Any]) -> tuple[Payload, ...]:
     )
 
 
+def _within(t0: float, timeout_s: float) -> None:
+    """InputError once more than ``timeout_s`` s passed since ``t0`` (time.monotonic)."""
+    if time.monotonic() - t0 > timeout_s:
+        raise InputError(f"analysis took longer than the {timeout_s:g} s limit", hint="split the trajectory")
+
+
+ADVICE_MARGIN = Margin("alpha_hat", 0.0)
+"""The advice stored with a flagged analysis is for "no edge tips" (the verdict's own rule)."""
+ADVICE_PAYLOAD_COM_E = (0.0, 0.0, 0.0)
+"""m, in the flange frame S_e: the advised payload is a point mass at the flange origin."""
+
+
+def advice(
+    system: RobotSystem, params: ParameterSet, trajectory: EngineTrajectory, payloads: tuple[Payload, ...]
+) -> dict[str, Any]:
+    """The advisor's answer computed with the analysis (``summary["advice"]``, issue 13).
+
+    ``speed``: the slowest safe time scale s (> 1: slower; t' = t0 + s (t - t0), qd/s,
+    qdd/s^2) and the retimed duration s T, s (:func:`core.advisor.advise_speed`); ``payload``:
+    the heaviest safe point payload at the flange, kg (:func:`core.advisor.advise_payload`);
+    both for :data:`ADVICE_MARGIN`, with the trajectory's and the analysis's payloads.
+    ``retimed``: the scale ``GET /analyses/{id}/retimed.csv`` plays (s (1 + 1e-9), so that
+    rounding cannot tip the re-analysis) and its duration, or None when no speed is safe or
+    the motion is already safe at its own speed.  An engine refusal is stored as ``error``.
+    """
+    traj = replace(trajectory, payloads=(*trajectory.payloads, *payloads)) if payloads else trajectory
+    try:
+        speed = advise_speed(system, params, traj, ADVICE_MARGIN)
+        payload = advise_payload(system, params, traj, ADVICE_PAYLOAD_COM_E, ADVICE_MARGIN)
+    except (InputError, ValueError) as e:
+        return {"error": str(e), "margin": ADVICE_MARGIN.to_dict()}
+    s_min = speed.min_time_scale
+    retimed = None
+    if s_min is not None and s_min > 1.0 and speed.max_time_scale is None:
+        scale = s_min * (1.0 + RETIME_GUARD)
+        retimed = {"time_scale": scale, "duration_s": scale * traj.duration_s}
+    return {
+        "margin": ADVICE_MARGIN.to_dict(),
+        "speed": speed.to_dict(),
+        "payload": payload.to_dict(),
+        "retimed": retimed,
+    }
+
+
 def compute(
     traj: Trajectory,
     arrays: bytes,
@@ -100,8 +147,7 @@ def compute(
     progress(0.3)
     opts = AnalysisOptions(nominal=options.get("nominal", "first"), payloads=options_payloads(options))
     result = analyze(system, params, trajectory, opts)
-    if time.monotonic() - t0 > timeout_s:
-        raise InputError(f"analysis took longer than the {timeout_s:g} s limit", hint="split the trajectory")
+    _within(t0, timeout_s)
     progress(0.8)
     s = result.summary | {
         "system_revision_id": sysrev.id,
@@ -109,6 +155,10 @@ def compute(
         "trajectory_sha256": traj.sha256,
     }
     flagged = is_flagged(s, sysrev.warn_alpha_hat, sysrev.warn_margin_mm)
+    if flagged:
+        s["advice"] = advice(system, params, trajectory, opts.payloads)
+        _within(t0, timeout_s)
+    progress(0.9)
     cols = result.columns()
     return Outcome(
         row_values={
