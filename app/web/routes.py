@@ -25,6 +25,8 @@ PAGES = (
     "/login",
     "/analyses",
     "/analyses/{analysis_id}",
+    "/analyses/{analysis_id}/report",
+    "/compare",
     "/trajectories",
     "/trajectories/{trajectory_id}",
     "/systems",

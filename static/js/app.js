@@ -6,6 +6,8 @@ const ROUTES = [
   [/^\/login$/, "login"],
   [/^\/(analyses)?$/, "analyses"],
   [/^\/analyses\/(\d+)$/, "analysis"],
+  [/^\/analyses\/(\d+)\/report$/, "report"],
+  [/^\/compare$/, "compare"],
   [/^\/trajectories$/, "trajectories"],
   [/^\/trajectories\/(\d+)$/, "trajectory"],
   [/^\/systems$/, "systems"],
