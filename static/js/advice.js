@@ -5,7 +5,8 @@ import { fmt, h, problemView } from "./dom.js";
 
 const CRITERIA = { mhs: "Moment-Height Stability", force_angle: "Force-Angle (Papadopoulos & Rey)", zmp: "ZMP margin (Huang & Sugano)" };
 
-export function adviceCard(a, edgeName) {
+// compact: inside the answer-first block (static/js/headline.js), not a card of its own
+export function adviceCard(a, edgeName, { compact = false } = {}) {
   const kind = h("select", { id: "margin-kind", "aria-label": "margin kind" },
     h("option", { value: "alpha_hat" }, "α̂ at least"), h("option", { value: "mm" }, "margin (mm) at least"), h("option", { value: "moment" }, "edge moment (N·m) at least"));
   const value = h("input", { id: "margin-value", type: "number", step: "any", value: "0", "aria-label": "margin value", style: "width:7em" });
@@ -29,6 +30,7 @@ export function adviceCard(a, edgeName) {
     } catch (err) { out.replaceChildren(problemView(err)); }
     finally { run.disabled = false; }
   } }, h("label", { for: "margin-kind" }, "Keep"), kind, value, h("label", { for: "payload-com" }, "payload COM (m, S_e)"), com, run);
+  if (compact) return h("section", { class: "advice advice-compact", "aria-label": "advisor" }, h("h3", {}, "Ask the advisor with another margin or payload COM"), form, out);
   return h("section", { class: "card advice", "aria-label": "advisor" }, h("h2", {}, "What would be safe?"), form, out);
 }
 

@@ -5,7 +5,7 @@ import { api, API } from "../api.js";
 import { badge, edgeColor, edgeDirection, fmt, fmtTime, h, link, problemView, toast, verdictBadge } from "../dom.js";
 import { fetchWindow, hLines, PlotGroup, shadeSegments } from "../plot.js";
 import { PolygonView } from "../polygon.js";
-import { adviceCard } from "../advice.js";
+import { answerFirst, headlineSentence, summaryRows } from "../headline.js";
 
 const WRENCH = [["fx", "N"], ["fy", "N"], ["fz", "N"], ["mx", "N·m"], ["my", "N·m"], ["mz", "N·m"]];
 const WRENCH_COLORS = ["#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"];
@@ -64,7 +64,7 @@ export async function render(root, [idText], ctx) {
 
   const s = a.summary;
   const W = (s.total_mass_kg || 0) * (sysrev.document.gravity ?? 9.81); // N: margin (mm) = M_i / W
-  body.append(summaryCard(a, s, edgeName, sysrev));
+  body.append(summaryCard(a, s, edgeName, sysrev, ctx));
 
   // --- plots ---------------------------------------------------------------------------------
   const plotsCard = h("section", { class: "card plots", "aria-label": "timeline plots" });
@@ -81,7 +81,6 @@ export async function render(root, [idText], ctx) {
     h("h2", {}, "Base wrench in S₀"), wrenchEl,
     h("div", { class: "plot-head" }, h("h2", {}, "Per edge"), h("label", {}, "show ", edgeMode)), edgesEl);
   const mainCol = h("div", { class: "main-col" }, plotsCard);
-  if (["editor", "operator", "admin"].includes(ctx.user.role)) mainCol.append(adviceCard(a, edgeName));
   body.append(mainCol);
 
   const sideCol = h("div", { class: "side" });
@@ -189,21 +188,6 @@ function legendEdges(n, edgeName) {
     Array.from({ length: n }, (_, i) => h("span", { class: "chip" }, h("i", { style: `background:${edgeColor(i + 1)}` }), edgeName(i + 1))));
 }
 
-export function sentence(s, edgeName) {
-  const iv = s.unstable_intervals || [];
-  const at = `minimum α̂ ${fmt(s.min_alpha_hat, 3)} at ${fmt(s.t_min_alpha_hat, 3)} s on ${edgeName(s.critical_edge_at_min)}`;
-  if (!iv.length) {
-    return `Stays stable over the whole motion: ${at}; the margin never falls below ${fmt(s.min_margin_mm, 3)} mm.`;
-  }
-  const parts = iv.map((i) => {
-    const edges = i.edges.length === 1 ? `the ${edgeName(i.edges[0])} edge` : `edges ${i.edges.map((e) => `e${e}`).join(" → ")}`;
-    return `over ${edges} between ${fmt(i.t_start, 3)} s and ${fmt(i.t_end, 3)} s`;
-  });
-  // a motion already tipping at its first sample: say that first (SPEC §4: α < 0 tips)
-  const lead = s.unstable_at_start ? "Unstable from the first sample: tips " : "Tips ";
-  return `${lead}${parts.join("; and ")}; ${at}.`;
-}
-
 // How α̂ was normalised, in words (core.analysis.normalisation: "first" falls back to the
 // most stable sample when the first already tips, and to max |α| when every sample tips).
 function nominalText(s) {
@@ -218,18 +202,19 @@ function nominalText(s) {
   return `${fmt(s.alpha_nom, 4)} = ${words}${instead}`;
 }
 
-function summaryCard(a, s, edgeName, sysrev) {
+function summaryCard(a, s, edgeName, sysrev, ctx) {
   const kv = (k, v) => [h("dt", {}, k), h("dd", {}, v)];
   const notes = [...(s.assumptions || []).map((x) => ["assumed", x]), ...(s.warnings || []).map((x) => ["warning", x])];
   return h("section", { class: `card summary verdict-${s.verdict}`, "aria-label": "summary" },
-    h("p", { class: "sentence" }, sentence(s, edgeName)),
+    answerFirst(a, s, edgeName, ctx.user.role),
     h("dl", { class: "kv" },
       kv("min α̂", `${fmt(s.min_alpha_hat, 4)} at ${fmt(s.t_min_alpha_hat, 4)} s (${edgeName(s.critical_edge_at_min)})`),
-      kv("min margin", `${fmt(s.min_margin_mm, 4)} mm at ${fmt(s.t_min_margin_mm, 4)} s`),
+      kv("min margin", `${fmt(s.min_margin_mm, 4)} mm at ${fmt(s.t_min_margin_mm, 4)} s (α-critical edge)`),
       kv("warning threshold", sysrev.warn_alpha_hat !== null ? `α̂ < ${fmt(sysrev.warn_alpha_hat)}` : sysrev.warn_margin_mm !== null ? `margin < ${fmt(sysrev.warn_margin_mm)} mm` : "none set"),
       kv("motion", `${fmt(s.duration_s, 4)} s, ${s.samples.toLocaleString()} samples`),
       kv("α_nom", nominalText(s)),
-      kv("total mass", `${fmt(s.total_mass_kg, 4)} kg`),
+      kv("total mass", `${fmt(s.total_mass_kg, 4)} kg (without payload)`),
+      ...summaryRows(s, edgeName, kv),
       kv("system", s.system), kv("parameters", `${s.parameters}${s.parameters_label ? ` — ${s.parameters_label}` : ""}`),
       kv("computed", `${fmt(a.compute_s * 1000, 3)} ms, ${fmtTime(a.finished_at)}`)),
     s.uncertainty ? h("p", { class: "small" }, h("strong", {}, "Parameter uncertainty: "),
@@ -284,7 +269,7 @@ async function reviewCard(a, ctx, edgeName, onReviewed) {
       confirmBox.replaceChildren(h("div", { class: "confirm", role: "alertdialog", "aria-labelledby": "confirm-approve-text" },
         h("p", { id: "confirm-approve-text" }, h("strong", {}, "Approve a flagged motion? "),
           a.verdict === "unstable" ? "" : "It comes below the warning threshold. ",
-          a.summary ? sentence(a.summary, edgeName) : "", " Approve it to run anyway?"),
+          a.summary ? headlineSentence(a.summary, edgeName) : "", " Approve it to run anyway?"),
         h("div", { class: "actions" }, yes, no)));
       submit.hidden = true; // one way on: confirm or cancel
       yes.focus();
