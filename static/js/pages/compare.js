@@ -128,7 +128,7 @@ async function pickForm(ids, ctx) {
   const names = new Map(trajs.items.map((t) => [t.id, t.name]));
   const select = h("select", { id: "compare-pick", multiple: true, size: Math.min(8, Math.max(3, page.items.length)), "aria-describedby": "compare-pick-hint" },
     page.items.map((a) => h("option", { value: String(a.id), selected: ids.includes(a.id) },
-      `#${a.id} ${names.get(a.trajectory_id) || `trajectory ${a.trajectory_id}`} — ${a.verdict}, min α̂ ${fmt(a.min_alpha_hat)}, system rev ${a.system_revision_id}, params rev ${a.parameter_set_revision_id}`)));
+      `#${a.id} ${names.get(a.trajectory_id) || `trajectory ${a.trajectory_id}`} — ${a.verdict}, min α̂ ${fmt(a.min_alpha_hat)}, system revision #${a.system_revision_id}, parameter revision #${a.parameter_set_revision_id}`)));
   const text = h("input", { id: "compare-ids", name: "ids", value: ids.join(","), placeholder: "3,4", inputmode: "numeric", pattern: "[0-9 ,]*" });
   select.addEventListener("change", () => { text.value = [...select.selectedOptions].map((o) => Number(o.value)).sort((x, y) => x - y).join(","); });
   const form = h("form", { class: "compare-form", action: "/compare", method: "get" },
