@@ -8,15 +8,29 @@ tests/artifacts/e2e/13_answer_first_*.png (desktop 1440×900, phone 390×844).""
 from __future__ import annotations
 
 import re
+import time
 
 import numpy as np
 
 from core.trajectory import read_trajectory
 
 from .conftest import ARTIFACTS, Page
-from .test_operator_numbers import analyse, close, positions_csv
+from .test_operator_numbers import close, positions_csv
 
 NUM = r"(-?\d+(?:\.\d+)?(?:e-?\d+)?)"
+
+
+def analyse(server, name: str, data: bytes) -> dict:  # type: ignore[no-untyped-def,type-arg]
+    """Upload and analyse, polling (a loaded machine may take longer than one HTTP timeout)."""
+    with server.api() as c:
+        r = c.post("/trajectories", files={"file": (name, data, "text/csv")})
+        assert r.status_code == 201, r.text
+        a = c.post("/analyses", json={"trajectory_id": r.json()["id"]}).json()
+        deadline = time.monotonic() + 300
+        while a["status"] not in ("done", "failed") and time.monotonic() < deadline:
+            time.sleep(0.5)
+            a = c.get(f"/analyses/{a['id']}").json()
+        return a
 
 
 def headline(p) -> str:  # type: ignore[no-untyped-def]
