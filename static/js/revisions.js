@@ -1,6 +1,62 @@
-// Revisioned records (systems, parameter sets): list revisions, view one, diff two, add one.
+// Revisioned records (systems, parameter sets): list revisions, view one, diff two, add one;
+// and the pieces the list pages share (state in the URL query, search, sortable headers, pager).
 import { api } from "./api.js";
 import { fmtTime, h, problemView, toast } from "./dom.js";
+
+// A list's state (q, sort, offset, limit and the page's filters) read from and written to the
+// URL query, so reload and back/forward show the same rows (`?limit=` picks the page size,
+// 1–500). `save(true)` for a deliberate step (a sort, a page), `save(false)` while typing.
+export function listState(keys, pageSize = 50) {
+  const q = new URLSearchParams(location.search);
+  const state = Object.fromEntries(keys.map((k) => [k, q.get(k) || ""]));
+  state.offset = Math.max(0, Math.floor(Number(q.get("offset"))) || 0);
+  state.limit = Math.min(500, Math.max(1, Math.floor(Number(q.get("limit"))) || pageSize));
+  const save = (push) => {
+    const p = new URLSearchParams(Object.entries(state).filter(([k, v]) =>
+      v !== "" && !(k === "offset" && v === 0) && !(k === "limit" && v === pageSize)));
+    const url = location.pathname + (p.toString() ? `?${p}` : "");
+    if (url === location.pathname + location.search) return;
+    if (push) history.pushState(null, "", url); else history.replaceState(null, "", url);
+  };
+  return { state, save };
+}
+
+// The API query of a list: limit, offset, q, sort and the filters that are set.
+export function listQuery(state, extra = {}) {
+  const p = new URLSearchParams(extra);
+  for (const [k, v] of Object.entries(state)) if (v !== "") p.set(k, v);
+  return p;
+}
+
+// A search box that narrows the list as one types (debounced).
+export function searchBox(id, label, value, onSearch) {
+  let timer = null;
+  const input = h("input", { id, type: "search", value, placeholder: label, "aria-label": label, autocomplete: "off",
+    oninput: () => { clearTimeout(timer); timer = setTimeout(() => onSearch(input.value.trim()), 250); } });
+  return h("label", { class: "search", for: id }, h("span", { class: "visually-hidden" }, label), input);
+}
+
+// Table headers: [label, sortField | null]; a click sorts ascending, a second descending.
+export function sortHeaders(columns, sort, onSort) {
+  return h("thead", {}, h("tr", {}, columns.map(([label, field, cls]) => {
+    if (!field) return h("th", { scope: "col", class: cls }, label);
+    const dir = sort === field ? "ascending" : sort === `-${field}` ? "descending" : "none";
+    const next = dir === "ascending" ? `-${field}` : field;
+    return h("th", { scope: "col", class: cls, "aria-sort": dir, "data-sort": field },
+      h("button", { type: "button", class: "sort", title: `sort by ${label}`, onclick: () => onSort(next) },
+        label, h("span", { class: "sort-mark", "aria-hidden": "true" }, dir === "ascending" ? " ▲" : dir === "descending" ? " ▼" : " ↕")));
+  })));
+}
+
+// "1–50 of 312" with previous/next; `what` names the rows.
+export function pager(page, what, onOffset) {
+  const { offset, limit, total } = page;
+  if (!total) return "";
+  return h("nav", { class: "pager", "aria-label": `${what} pages` },
+    h("button", { type: "button", class: "prev", disabled: offset === 0, onclick: () => onOffset(Math.max(0, offset - limit)) }, "← Previous"),
+    h("span", { class: "range", "aria-live": "polite" }, `${offset + 1}–${Math.min(offset + limit, total)} of ${total} ${what}`),
+    h("button", { type: "button", class: "next", disabled: offset + limit >= total, onclick: () => onOffset(offset + limit) }, "Next →"));
+}
 
 // Flatten a JSON document to {path: value} for a readable diff.
 export function flatten(doc, prefix = "", out = {}) {
@@ -44,7 +100,7 @@ export function revisionsView(record, kind, ctx, onChanged) {
   const viewer = h("div", { class: "doc-view" });
   const pick = (id, sel) => h("select", { id }, revs.map((r) => h("option", { value: r.revision, selected: r.revision === sel }, `rev ${r.revision}`)));
   const left = pick("rev-a", Math.max(1, revs.length - 1)), right = pick("rev-b", revs.length);
-  const diffOut = h("div", { class: "diff", "aria-live": "polite" });
+  const diffOut = h("div", { class: "diff table-wrap", "aria-live": "polite" });
   const runDiff = async () => {
     const [ra, rb] = await Promise.all([kind.fetchRevision(Number(left.value)), kind.fetchRevision(Number(right.value))]);
     const d = diff(ra.document, rb.document);
@@ -57,13 +113,14 @@ export function revisionsView(record, kind, ctx, onChanged) {
     const r = await kind.fetchRevision(n);
     viewer.replaceChildren(h("h3", {}, `Revision ${r.revision}`), h("p", { class: "muted small" }, `${r.comment || "no comment"} · ${fmtTime(r.created_at)} · sha256 ${r.sha256.slice(0, 12)}…`),
       ...(r.warnings?.length ? [h("ul", { class: "warnings" }, r.warnings.map((w) => h("li", {}, w)))] : []),
-      h("pre", { class: "json" }, prettyJSON(r.document)));
+      ...(kind.docView ? [kind.docView(r)] : []),
+      h("details", { class: "raw-json", open: true }, h("summary", {}, "raw JSON"), h("pre", { class: "json" }, prettyJSON(r.document))));
   };
   const table = h("table", { class: "list" },
     h("thead", {}, h("tr", {}, ["Revision", "Comment", "Created", ""].map((t) => h("th", { scope: "col" }, t)))),
     h("tbody", {}, [...revs].reverse().map((r) => h("tr", {}, h("td", {}, `rev ${r.revision}`), h("td", {}, r.comment || "–"), h("td", {}, fmtTime(r.created_at)),
       h("td", {}, h("button", { type: "button", class: "link", onclick: () => viewRev(r.revision) }, "view"))))));
-  const parts = [h("section", { class: "card" }, h("h2", {}, "Revisions"), table, viewer)];
+  const parts = [h("section", { class: "card" }, h("h2", {}, "Revisions"), h("div", { class: "table-wrap" }, table), viewer)];
   if (revs.length > 1) {
     parts.push(h("section", { class: "card" }, h("h2", {}, "Compare two revisions"),
       h("div", { class: "row" }, h("label", { for: "rev-a" }, "from "), left, h("label", { for: "rev-b" }, " to "), right,
@@ -89,9 +146,9 @@ function newRevisionForm(record, kind, onChanged) {
       err.replaceChildren(h("p", { class: "form-error", role: "alert" }, `${file.files[0].name} is not valid JSON: ${x.message}`)); return;
     }
     try {
-      await api(`${kind.base}/${record.id}/revisions`, { method: "POST", body: kind.bodyFor(doc, comment.value, extra) });
+      const saved = await api(`${kind.base}/${record.id}/revisions`, { method: "POST", body: kind.bodyFor(doc, comment.value, extra) });
       toast("New revision saved");
-      onChanged();
+      onChanged(saved);
     } catch (x) { err.replaceChildren(problemView(x)); }
   } }, h("h2", {}, "Upload a new revision"),
     h("p", { class: "muted small" }, "Revisions are never edited in place: the new document becomes the next revision, and existing analyses keep pointing at the revision they used."),

@@ -1,64 +1,65 @@
-// Analyses list: failed (with the reason), then flagged and pending first, verdict badges, min α̂, critical edges, filters.
+// Analyses list: failed (with the reason), then flagged and pending first, verdict badges, min α̂,
+// critical edges, filters; search by trajectory name, sortable columns, paging (all in the URL).
 import { api } from "../api.js";
 import { badge, empty, fmt, fmtTime, h, link, verdictBadge } from "../dom.js";
 import { trajectoryNames } from "../names.js";
+import { listQuery, listState, pager, searchBox, sortHeaders } from "../revisions.js";
 
 const PAGE = 50;
+const COLUMNS = [["#", "id"], ["Trajectory", "trajectory_name"], ["Verdict", "status"], ["min α̂", "min_alpha_hat", "num"],
+  ["min margin (mm)", "min_margin_mm", "num"], ["Critical edges", null], ["Review", "review_state"], ["Created", "created_at"]];
 
 export async function render(root) {
-  const q = new URLSearchParams(location.search);
-  const state = {
-    verdict: q.get("verdict") || "",
-    review_state: q.get("review_state") || "",
-    flagged: q.get("flagged") || "",
-    offset: Number(q.get("offset") || 0),
-  };
+  const { state, save } = listState(["q", "sort", "verdict", "review_state", "flagged"], PAGE);
   const select = (name, label, options) => h("label", {}, label + " ",
-    h("select", { name, onchange: (e) => { state[name] = e.target.value; state.offset = 0; load(); } },
+    h("select", { name, onchange: (e) => { state[name] = e.target.value; state.offset = 0; load(true); } },
       options.map(([v, t]) => h("option", { value: v, selected: state[name] === v }, t))));
-  const body = h("div", { class: "table-wrap" }, h("p", { class: "loading" }, "Loading analyses…"));
+  const body = h("div", { class: "list-body" }, h("p", { class: "loading" }, "Loading analyses…"));
   root.append(
     h("div", { class: "page-head" }, h("h1", {}, "Analyses"),
       h("a", { href: "/trajectories", "data-link": true, class: "button primary" }, "Upload a trajectory")),
     h("form", { class: "filters", role: "search", onsubmit: (e) => e.preventDefault() },
+      searchBox("search", "Search by trajectory name", state.q, (v) => { state.q = v; state.offset = 0; load(false); }),
       select("verdict", "Verdict", [["", "any"], ["unstable", "unstable"], ["stable", "stable"]]),
       select("review_state", "Review", [["", "any"], ["pending", "waiting for review"], ["approved", "approved"],
         ["rejected", "rejected"], ["changes_requested", "changes requested"], ["none", "not flagged"]]),
       select("flagged", "Flagged", [["", "any"], ["true", "flagged only"], ["false", "not flagged"]])),
     body);
 
-  let timer = null;
-  async function load() {
-    const p = new URLSearchParams({ limit: PAGE, offset: state.offset, order: "flagged_first" });
-    for (const k of ["verdict", "review_state", "flagged"]) if (state[k]) p.set(k, state[k]);
-    history.replaceState(null, "", "/analyses?" + new URLSearchParams(Object.entries(state).filter(([, v]) => v)).toString());
-    const page = await api("/analyses?" + p);
+  let timer = null, seq = 0;
+  async function load(push = false) {
+    save(push);
+    const mine = ++seq;
+    const page = await api("/analyses?" + listQuery(state, state.sort ? {} : { order: "flagged_first" }));
     const names = await trajectoryNames(page.items.map((a) => a.trajectory_id));
+    if (mine !== seq) return; // a newer search or sort is on its way
+    clearTimeout(timer);
     if (!page.items.length) {
-      body.replaceChildren(empty(state.verdict || state.review_state || state.flagged
+      body.replaceChildren(empty(state.q || state.verdict || state.review_state || state.flagged
         ? "No analysis matches these filters." : "No analyses yet.",
         h("p", {}, link("/trajectories", "Upload a trajectory"), " to analyse it.")));
       return;
     }
-    body.replaceChildren(h("table", { class: "list" },
-      h("thead", {}, h("tr", {}, ["#", "Trajectory", "Verdict", "min α̂", "min margin (mm)", "Critical edges", "Review", "Created"].map((t) => h("th", { scope: "col" }, t)))),
-      h("tbody", {}, page.items.map((a) => row(a, names)))),
-    pager(page));
+    body.replaceChildren(
+      h("p", { class: "muted small sort-note" }, state.sort ? "" : "Failed first (with the reason), then waiting for review, then flagged; press a column to sort by it."),
+      h("div", { class: "table-wrap" }, h("table", { class: "list analyses" },
+        sortHeaders(COLUMNS, state.sort, (s) => { state.sort = s; state.offset = 0; load(true); }),
+        h("tbody", {}, page.items.map((a) => row(a, names))))),
+      pager(page, "analyses", (off) => { state.offset = off; load(true); }));
     const busy = page.items.some((a) => a.status === "queued" || a.status === "running");
-    clearTimeout(timer);
-    if (busy) timer = setTimeout(load, 1500);
+    if (busy) timer = setTimeout(() => load(false), 1500);
   }
 
   function row(a, names) {
     const s = a.summary || {};
     const edges = [...new Set((s.unstable_intervals || []).flatMap((i) => i.edges))];
-    return h("tr", { class: a.flagged ? "flagged" : "" },
+    return h("tr", { class: a.flagged ? "flagged" : "", "data-id": a.id },
       h("td", {}, link(`/analyses/${a.id}`, `#${a.id}`)),
-      h("td", {}, link(`/analyses/${a.id}`, names.get(a.trajectory_id) || `trajectory ${a.trajectory_id}`)),
+      h("td", { class: "name" }, link(`/analyses/${a.id}`, names.get(a.trajectory_id) || `trajectory ${a.trajectory_id}`)),
       h("td", {}, verdictBadge(a), a.status === "running" ? h("progress", { value: a.progress, max: 1, "aria-label": "progress" }) : "",
         a.status === "failed" ? failReason(a) : ""),
-      h("td", { class: "num" }, fmt(a.min_alpha_hat)),
-      h("td", { class: "num" }, fmt(a.min_margin_mm)),
+      h("td", { class: "num", "data-value": a.min_alpha_hat ?? "" }, fmt(a.min_alpha_hat)),
+      h("td", { class: "num", "data-value": a.min_margin_mm ?? "" }, fmt(a.min_margin_mm)),
       h("td", {}, edges.length ? edges.map((e) => `e${e}`).join(" → ") : (a.status === "done" ? "none" : "–")),
       h("td", {}, a.review_state === "none" ? h("span", { class: "muted" }, "–") : badge(a.review_state)),
       h("td", {}, fmtTime(a.created_at)));
@@ -71,15 +72,6 @@ export async function render(root) {
     return h("div", { class: "fail-reason", title: text }, short);
   }
 
-  function pager(page) {
-    if (page.total <= PAGE) return h("p", { class: "muted" }, `${page.total} analyses`);
-    const go = (off) => () => { state.offset = off; load(); };
-    return h("div", { class: "pager" },
-      h("button", { type: "button", disabled: page.offset === 0, onclick: go(Math.max(0, page.offset - PAGE)) }, "← Newer"),
-      h("span", {}, `${page.offset + 1}–${Math.min(page.offset + PAGE, page.total)} of ${page.total}`),
-      h("button", { type: "button", disabled: page.offset + PAGE >= page.total, onclick: go(page.offset + PAGE) }, "Older →"));
-  }
-
-  await load();
-  return () => clearTimeout(timer);
+  await load(false);
+  return () => { clearTimeout(timer); seq++; };
 }

@@ -1,20 +1,41 @@
-// Review history: every decision, newest first.
+// Review history: every decision, newest first; search by trajectory or reviewer, sort, pages.
 import { api } from "../api.js";
 import { badge, empty, fmtTime, h, link } from "../dom.js";
+import { listQuery, listState, pager, searchBox, sortHeaders } from "../revisions.js";
+
+const PAGE = 50;
+const COLUMNS = [["When", "created_at"], ["Reviewer", "username"], ["Decision", "decision"], ["Analysis", "analysis_id"],
+  ["Trajectory", "trajectory_name"], ["Comment", null]];
 
 export async function render(root) {
-  const decision = h("select", { id: "decision", "aria-label": "decision filter" },
-    [["", "all decisions"], ["approved", "approved"], ["changes_requested", "changes requested"], ["rejected", "rejected"]].map(([v, t]) => h("option", { value: v }, t)));
-  const out = h("div", { class: "table-wrap" });
-  root.append(h("div", { class: "page-head" }, h("h1", {}, "Review history"), decision), h("section", { class: "card" }, out));
-  const load = async () => {
-    const page = await api(`/reviews?limit=200${decision.value ? `&decision=${decision.value}` : ""}`);
-    out.replaceChildren(page.items.length ? h("table", { class: "list" },
-      h("thead", {}, h("tr", {}, ["When", "Reviewer", "Decision", "Analysis", "Trajectory", "Comment"].map((t) => h("th", { scope: "col" }, t)))),
-      h("tbody", {}, page.items.map((r) => h("tr", {}, h("td", {}, fmtTime(r.created_at)), h("td", {}, r.username), h("td", {}, badge(r.decision)),
-        h("td", {}, link(`/analyses/${r.analysis_id}`, `#${r.analysis_id}`)), h("td", {}, link(`/trajectories/${r.trajectory_id}`, r.trajectory_name)), h("td", { class: "comment" }, r.comment || "–")))))
-      : empty("No reviews yet.", h("p", {}, link("/analyses?review_state=pending", "Flagged analyses waiting for review"))));
-  };
-  decision.addEventListener("change", load);
-  await load();
+  const { state, save } = listState(["q", "sort", "decision"], PAGE);
+  const decision = h("select", { id: "decision", "aria-label": "decision filter",
+    onchange: () => { state.decision = decision.value; state.offset = 0; load(true); } },
+  [["", "all decisions"], ["approved", "approved"], ["changes_requested", "changes requested"], ["rejected", "rejected"]]
+    .map(([v, t]) => h("option", { value: v, selected: state.decision === v }, t)));
+  const search = searchBox("search", "Search by trajectory or reviewer", state.q, (v) => { state.q = v; state.offset = 0; load(false); });
+  const out = h("div", { class: "list-body" });
+  root.append(h("div", { class: "page-head" }, h("h1", {}, "Review history")),
+    h("form", { class: "filters", role: "search", onsubmit: (e) => e.preventDefault() }, search, decision),
+    h("section", { class: "card" }, out));
+  let seq = 0;
+  async function load(push) {
+    save(push);
+    const mine = ++seq;
+    const page = await api("/reviews?" + listQuery(state));
+    if (mine !== seq) return;
+    if (!page.items.length) {
+      out.replaceChildren(state.q || state.decision ? empty("No review matches.")
+        : empty("No reviews yet.", h("p", {}, link("/analyses?review_state=pending", "Flagged analyses waiting for review"))));
+      return;
+    }
+    out.replaceChildren(h("div", { class: "table-wrap" }, h("table", { class: "list reviews" },
+      sortHeaders(COLUMNS, state.sort, (x) => { state.sort = x; state.offset = 0; load(true); }),
+      h("tbody", {}, page.items.map((r) => h("tr", { "data-id": r.id }, h("td", {}, fmtTime(r.created_at)), h("td", { class: "name" }, r.username),
+        h("td", {}, badge(r.decision)), h("td", {}, link(`/analyses/${r.analysis_id}`, `#${r.analysis_id}`)),
+        h("td", {}, link(`/trajectories/${r.trajectory_id}`, r.trajectory_name)), h("td", { class: "comment" }, r.comment || "–")))))),
+    pager(page, "reviews", (off) => { state.offset = off; load(true); }));
+  }
+  await load(false);
+  return () => { seq++; };
 }

@@ -1,40 +1,48 @@
 // Trajectories: upload (drag and drop or file picker, with progress and the engine's
-// validation errors shown against the offending line), and the list.
+// validation errors shown against the offending line), and the list (search, sort, pages).
 import { api, upload } from "../api.js";
 import { empty, fmt, fmtTime, h, link, problemView, toast } from "../dom.js";
+import { listQuery, listState, pager, searchBox, sortHeaders } from "../revisions.js";
 
 const PAGE = 50;
+const COLUMNS = [["#", "id"], ["Name", "name"], ["Samples", "n_samples", "num"], ["Duration (s)", "duration_s", "num"],
+  ["Joints", "n_joints", "num"], ["Derived", null], ["Uploaded", "created_at"]];
 
 export async function render(root, _params, ctx) {
   const canRun = ["editor", "admin"].includes(ctx.user.role);
   const systems = (await api("/systems?limit=500")).items;
+  const { state, save } = listState(["q", "sort"], PAGE);
   root.append(h("div", { class: "page-head" }, h("h1", {}, "Trajectories")));
   if (canRun) root.append(uploadCard(systems, ctx));
-  const list = h("div", { class: "table-wrap" }, h("p", { class: "loading" }, "Loading…"));
-  root.append(h("section", { class: "card", "aria-label": "trajectories" }, h("h2", {}, "Uploaded"), list));
-  let offset = 0;
-  async function load() {
-    const page = await api(`/trajectories?limit=${PAGE}&offset=${offset}`);
+  const list = h("div", { class: "list-body" }, h("p", { class: "loading" }, "Loading…"));
+  const search = searchBox("search", "Search by name", state.q, (v) => { state.q = v; state.offset = 0; load(false); });
+  root.append(h("section", { class: "card", "aria-label": "trajectories" },
+    h("div", { class: "list-head" }, h("h2", {}, "Uploaded"), h("form", { role: "search", onsubmit: (e) => e.preventDefault() }, search)), list));
+  let seq = 0;
+  async function load(push) {
+    save(push);
+    const mine = ++seq;
+    const page = await api("/trajectories?" + listQuery(state));
+    if (mine !== seq) return;
     if (!page.items.length) {
-      list.replaceChildren(empty("No trajectory uploaded yet.", h("p", { class: "muted" }, "CSV with t, q1…qn (rad, s; optional qd, qdd) or ROS 2 / MoveIt JSON.")));
+      list.replaceChildren(state.q ? empty(`No trajectory has “${state.q}” in its name.`)
+        : empty("No trajectory uploaded yet.", h("p", { class: "muted" }, "CSV with t, q1…qn (rad, s; optional qd, qdd) or ROS 2 / MoveIt JSON.")));
       return;
     }
-    list.replaceChildren(h("table", { class: "list" },
-      h("thead", {}, h("tr", {}, ["#", "Name", "Samples", "Duration (s)", "Joints", "Derived", "Uploaded"].map((t) => h("th", { scope: "col" }, t)))),
-      h("tbody", {}, page.items.map((t) => h("tr", {},
+    list.replaceChildren(h("div", { class: "table-wrap" }, h("table", { class: "list trajectories" },
+      sortHeaders(COLUMNS, state.sort, (x) => { state.sort = x; state.offset = 0; load(true); }),
+      h("tbody", {}, page.items.map((t) => h("tr", { "data-id": t.id },
         h("td", {}, link(`/trajectories/${t.id}`, `#${t.id}`)),
-        h("td", {}, link(`/trajectories/${t.id}`, t.name)),
+        h("td", { class: "name" }, link(`/trajectories/${t.id}`, t.name)),
         h("td", { class: "num" }, t.n_samples.toLocaleString()),
         h("td", { class: "num" }, fmt(t.duration_s, 4)),
         h("td", { class: "num" }, t.n_joints),
         h("td", {}, (t.derived || []).join(", ") || "–"),
-        h("td", {}, fmtTime(t.created_at)))))),
-    page.total > PAGE ? h("div", { class: "pager" },
-      h("button", { type: "button", disabled: offset === 0, onclick: () => { offset -= PAGE; load(); } }, "← Newer"),
-      h("span", {}, `${offset + 1}–${Math.min(offset + PAGE, page.total)} of ${page.total}`),
-      h("button", { type: "button", disabled: offset + PAGE >= page.total, onclick: () => { offset += PAGE; load(); } }, "Older →")) : "");
+        h("td", {}, fmtTime(t.created_at))))))),
+    pager(page, "trajectories", (off) => { state.offset = off; load(true); }));
   }
-  await load();
+  await load(false);
+  return () => { seq++; };
 }
 
 function uploadCard(systems, ctx) {

@@ -20,10 +20,10 @@ export async function render(root, [idText], ctx) {
     h("section", { class: "card" }, h("dl", { class: "kv" },
       kv("samples", t.n_samples.toLocaleString()), kv("duration", `${fmt(t.duration_s, 4)} s`), kv("joints", t.n_joints),
       kv("derived by the engine", (t.derived || []).join(", ") || "nothing (q, qd, qdd all given)"),
-      kv("SHA-256 of the upload", h("code", {}, t.sha256)), kv("uploaded", fmtTime(t.created_at)),
+      kv("SHA-256 of the upload", h("code", { class: "sha" }, t.sha256)), kv("uploaded", fmtTime(t.created_at)),
       kv("original file", h("a", { href: `/api/v1/trajectories/${id}/original`, download: true }, "download")))),
-    h("section", { class: "card" }, h("h2", {}, "Analyses"), analyses.length ? h("table", { class: "list" },
+    h("section", { class: "card" }, h("h2", {}, "Analyses"), analyses.length ? h("div", { class: "table-wrap" }, h("table", { class: "list" },
       h("thead", {}, h("tr", {}, ["#", "Verdict", "min α̂", "Review", "Created"].map((x) => h("th", { scope: "col" }, x)))),
       h("tbody", {}, analyses.map((a) => h("tr", {}, h("td", {}, link(`/analyses/${a.id}`, `#${a.id}`)), h("td", {}, verdictBadge(a)),
-        h("td", { class: "num" }, fmt(a.min_alpha_hat)), h("td", {}, a.review_state), h("td", {}, fmtTime(a.created_at)))))) : empty("Not analysed yet.")));
+        h("td", { class: "num" }, fmt(a.min_alpha_hat)), h("td", {}, a.review_state), h("td", {}, fmtTime(a.created_at))))))) : empty("Not analysed yet.")));
 }
