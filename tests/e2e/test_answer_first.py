@@ -114,6 +114,14 @@ def test_the_answer_comes_first(page, server, browser, tmp_path):  # type: ignor
             assert page.page.locator(".advice-compact").count() == 0  # asking again: not a viewer's
             check_advisor(page, a, tmp_path)
     assert not bad, "\n".join(bad)
+    page.page.screenshot(path=str(ARTIFACTS / "13_answer_first_stable_viewer.png"))  # the still motion
+    page.goto(f"/analyses/{demo[0]['id']}")
+    page.page.wait_for_selector(".page-analysis[data-ready='1']", timeout=60_000)
+    page.page.click(".headline-details > summary")
+    assert page.page.locator(".headline-details ol.intervals li").count() == len(
+        demo[0]["summary"]["unstable_intervals"]
+    )
+    page.page.screenshot(path=str(ARTIFACTS / "13_answer_first_details_viewer.png"))
     assert not page.errors, page.errors
 
     # screenshots: an operator's view of the §5.4 T = 0.5 s motion, desktop and phone
