@@ -124,7 +124,7 @@ def create_app(
         "trajectories, analyses (base wrench + Moment-Height Stability), reviews. "
         "SI units; frames as in SPEC.",
         openapi_url=f"{API}/openapi.json",
-        docs_url=f"{API}/docs",
+        docs_url=None,  # served by app/web/routes.py from npm's swagger-ui-dist (CSP: no CDN)
         redoc_url=None,
     )
     app.state.settings = settings

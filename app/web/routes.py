@@ -46,12 +46,20 @@ def static_dir(configured: Path | None) -> Path:
 
 def vendor(static: Path) -> dict[str, Path]:
     """The npm libraries the dashboard loads, by URL name: where ``npm ci`` put them."""
-    return {"uplot": static / "node_modules" / "uplot" / "dist"}
+    return {
+        "uplot": static / "node_modules" / "uplot" / "dist",
+        "swagger-ui": static / "node_modules" / "swagger-ui-dist",  # the API's docs page
+    }
 
 
 def missing_assets(static: Path) -> list[str]:
     """Front-end files that set-up should have installed but are absent (empty when fine)."""
-    need = [static / "index.html", vendor(static)["uplot"] / "uPlot.iife.min.js"]
+    libs = vendor(static)
+    need = [
+        static / "index.html",
+        libs["uplot"] / "uPlot.iife.min.js",
+        libs["swagger-ui"] / "swagger-ui-bundle.js",
+    ]
     return [str(p) for p in need if not p.is_file()]
 
 
@@ -87,6 +95,11 @@ def mount_dashboard(app: FastAPI, static: Path) -> None:
     for path in PAGES:
         pages.add_api_route(path, shell, methods=["GET"])
     app.state.dashboard_shell = static / "index.html"  # also the 404 page of unknown addresses
+
+    @pages.get("/api/v1/docs")
+    def api_docs() -> FileResponse:
+        """The API's interactive documentation (Swagger UI, from npm; public like the spec)."""
+        return FileResponse(static / "api-docs.html", headers={"Cache-Control": "no-cache"})
 
     @pages.get("/viser/")
     def viser_page(request: Request, _: Reader) -> HTMLResponse:

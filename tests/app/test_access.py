@@ -33,7 +33,6 @@ PUBLIC = {
     ("GET", f"{API}/health"),
     ("GET", f"{API}/openapi.json"),
     ("GET", f"{API}/docs"),
-    ("GET", "/docs/oauth2-redirect"),
     ("POST", f"{API}/auth/login"),
     ("GET", "/login/{token}"),
     # the dashboard's HTML shell (no data in it; its script asks the API, which needs a login)

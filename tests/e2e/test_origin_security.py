@@ -109,3 +109,15 @@ def test_recorded_playback_runs_under_the_policy(page, server) -> None:  # type:
     time.sleep(1)
     assert page.page.evaluate("window.__pwned === true") is False
     assert [e for e in page.errors if "Content Security Policy" in e]
+
+
+def test_the_api_docs_page_works_under_the_policy(page, server) -> None:  # type: ignore[no-untyped-def]
+    """/api/v1/docs (Swagger UI from npm, served by the app) lists the operations, with no CSP
+    violation and nothing fetched from another origin (FastAPI's default page used a CDN)."""
+    resp = page.page.goto(f"{server.base}/api/v1/docs")
+    assert resp is not None and resp.status == 200
+    page.page.wait_for_selector(".opblock", timeout=30_000)
+    assert page.page.locator(".opblock").count() > 20
+    assert not page.errors, page.errors
+    assert not page.external, page.external
+    page.shot("api-docs-under-csp")
