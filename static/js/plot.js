@@ -1,6 +1,6 @@
 // Timeline plots with uPlot: decimated windows from the API, zoom to full resolution.
 import { api } from "./api.js";
-import { edgeColor } from "./dom.js";
+import { edgeColor } from "./names.js";
 
 const MAX_POINTS = 1600;
 

@@ -1,6 +1,7 @@
 // Top view of the support polygon (platform frame S_b, x forward = up on screen, y left =
 // left): each edge coloured by its margin at the cursor time, the critical edge drawn thick.
 import { edgeDirection, fmt, h } from "./dom.js";
+import { edgeColor } from "./names.js";
 
 const NS = "http://www.w3.org/2000/svg";
 const svg = (tag, attrs) => {
@@ -33,7 +34,8 @@ export class PolygonView {
       const line = svg("line", { x1: a[0], y1: a[1], x2: b[0], y2: b[1], "stroke-width": 4, stroke: "#9ca3af", "stroke-linecap": "round", "data-edge": i + 1 });
       const mid = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2];
       const len = Math.hypot(mid[0], mid[1]) || 1;
-      const label = svg("text", { x: mid[0] + (mid[0] / len) * 14, y: mid[1] + (mid[1] / len) * 14 + 4, "text-anchor": "middle", class: "edge-label" });
+      // the label in the edge's plot colour (names.js palette), as the 3D scene's key dots
+      const label = svg("text", { x: mid[0] + (mid[0] / len) * 14, y: mid[1] + (mid[1] / len) * 14 + 4, "text-anchor": "middle", class: "edge-label", style: `fill:${edgeColor(i + 1)}` });
       label.textContent = `e${i + 1}`;
       this.root.append(line, label);
       return line;

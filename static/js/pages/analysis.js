@@ -2,9 +2,11 @@
 // shaded by critical edge, the base wrench, per-edge moments or margins, the 3D playback,
 // downloads and the review box.
 import { api, API } from "../api.js";
-import { badge, edgeColor, edgeDirection, fmt, fmtTime, h, link, problemView, toast, verdictBadge } from "../dom.js";
+import { badge, edgeDirection, fmt, fmtTime, h, link, problemView, toast, verdictBadge } from "../dom.js";
 import { fetchWindow, hLines, PlotGroup, shadeSegments } from "../plot.js";
 import { PolygonView } from "../polygon.js";
+import { edgeColor } from "../names.js";
+import { SceneLink } from "../scene3d.js";
 import { answerFirst, headlineSentence, summaryRows } from "../headline.js";
 
 const WRENCH = [["fx", "N"], ["fy", "N"], ["fz", "N"], ["mx", "N·m"], ["my", "N·m"], ["mz", "N·m"]];
@@ -24,7 +26,7 @@ export async function render(root, [idText], ctx) {
   const head = h("div", { class: "page-head" });
   const body = h("div", { class: "analysis" });
   root.append(head, body);
-  let group = null, poll = null, onResize = null;
+  let group = null, poll = null, onResize = null, stopCursor = null;
 
   function renderHead() {
     head.replaceChildren(
@@ -74,10 +76,19 @@ export async function render(root, [idText], ctx) {
   const wrenchEl = h("div", { class: "plot", id: "plot-wrench" });
   const edgesEl = h("div", { class: "plot", id: "plot-edges" });
   const note = h("p", { class: "muted small", id: "plot-note" });
+  const barReadout = h("span", { class: "cursor-readout small" }); // the polygon's readout, here too (phones)
+  const timeOut = h("output", { id: "cursor-time", class: "cursor-time", "aria-live": "off" }, "t = –");
+  const playBtn = h("button", { type: "button", id: "cursor-play", class: "cursor-play" }, "▶ Play");
+  const speedSel = h("select", { id: "cursor-speed", "aria-label": "playback speed" },
+    ["0.1", "0.25", "0.5", "1"].map((v) => h("option", { value: v }, `${v}×`)));
+  speedSel.value = "1";
+  const cursorBar = h("div", { class: "cursor-bar", role: "group", "aria-label": "time cursor" }, playBtn,
+    h("label", {}, "speed ", speedSel), timeOut, barReadout,
+    h("span", { class: "muted small" }, "hover or scrub a plot; ← → one sample, shift + ← → ten; the 3D scene follows"));
   plotsCard.append(
     h("div", { class: "plot-head" }, h("h2", {}, "Moment-Height Stability α̂(t)"),
       h("span", { class: "muted small" }, "drag to zoom (full resolution when close), double-click to reset")),
-    alphaEl, legendEdges(nEdges, edgeName), note,
+    alphaEl, cursorBar, legendEdges(nEdges, edgeName), note,
     h("h2", {}, "Base wrench in S₀"), wrenchEl,
     h("div", { class: "plot-head" }, h("h2", {}, "Per edge"), h("label", {}, "show ", edgeMode)), edgesEl);
   const mainCol = h("div", { class: "main-col" }, plotsCard);
@@ -89,13 +100,15 @@ export async function render(root, [idText], ctx) {
   const poly = new PolygonView(polygon, sysrev.warn_margin_mm);
   const polyCard = h("section", { class: "card", "aria-label": "support polygon" }, h("h2", {}, "Support polygon at the cursor"), poly.el,
     h("p", { class: "muted small" }, "Edge colour: margin M_i / (m g) — green safe, amber below the warning threshold, red tipping; thick: the critical edge (smallest α_i)."));
-  sideCol.append(polyCard, sceneCard, downloadsCard(a, traj, sysrev), await reviewCard(a, ctx, edgeName, () => refreshReviews()));
+  plotsCard.after(sceneCard);
+  sideCol.append(polyCard, downloadsCard(a, traj, sysrev), await reviewCard(a, ctx, edgeName, () => refreshReviews()));
 
   const mCols = Array.from({ length: nEdges }, (_, i) => `M_${i + 1}`);
   let segments = [];
   const warn = sysrev.warn_alpha_hat;
   const width = () => Math.max(320, plotsCard.clientWidth - 32);
 
+  let placing = false, link3d = null, cursorOn = false; // the time cursor below, once set up
   group = new PlotGroup(id, (w, full) => {
     const c = w.columns;
     segments = w.segments;
@@ -106,6 +119,7 @@ export async function render(root, [idText], ctx) {
     note.textContent = w.decimated
       ? `${w.n_window.toLocaleString()} of ${w.n_total.toLocaleString()} samples in view, shown as min/max of ${c.t.length / 2} buckets (no extreme hidden); zoom in for every sample.`
       : `${w.n_window.toLocaleString()} of ${w.n_total.toLocaleString()} samples in view, every sample shown.`;
+    if (cursorOn) { clearTimeout(cur.urlTimer); cur.urlTimer = setTimeout(writeUrl, 300); } // the zoom in the URL
   });
   let lastCols = null;
   const setEdgeData = (c, reset) => {
@@ -141,7 +155,10 @@ export async function render(root, [idText], ctx) {
     hooks: {
       drawClear: [shadeSegments(() => segments)],
       draw: [hLines(() => [{ y: 0, color: "#b91c1c", label: "α̂ = 0: tips over" }, { y: warn, color: "#d97706", dash: [6, 4], label: `warning threshold ${fmt(warn)}` }])],
-      setCursor: [(u) => showCursor(lastCols, u.cursor.idx)],
+      setCursor: [(u) => {
+        const i = u.cursor.idx;
+        if (cursorOn && !placing && !cur.playing && lastCols && i !== null && i !== undefined && lastCols.t[i] !== undefined) moveCursor(lastCols.t[i], "plot", lastCols, i);
+      }],
     },
   }), band ? [[], [], [], []] : [[], []], alphaEl);
   const wrenchPlot = new uPlot(common(200, {
@@ -157,19 +174,132 @@ export async function render(root, [idText], ctx) {
   group.add(wrenchPlot, WRENCH.map(([k]) => k));
   group.add(edgesPlot, mCols);
   await group.load();
+  const tFirst = group.full.columns.t[0], tLast = group.full.columns.t.at(-1);
+  // permalink: ?from=&to= the zoom window (s), ?t= the cursor (s)
+  const query = new URLSearchParams(location.search);
+  const zFrom = parseFloat(query.get("from")), zTo = parseFloat(query.get("to")), tUrl = parseFloat(query.get("t"));
+  if (Number.isFinite(zFrom) && Number.isFinite(zTo) && zTo > zFrom) await group.load(zFrom, zTo).catch(() => {});
   userZoom = true;
-  // the polygon starts at the least stable sample, read at full resolution
-  fetchWindow(id, ["critical_edge", ...mCols], s.t_min_alpha_hat, s.t_min_alpha_hat).then((w) => showCursor(w.columns, 0)).catch(() => {});
+
+  // --- one time cursor: plots, polygon, readouts and the 3D scene (s, motion time) --------
+  const dt = (tLast - tFirst) / Math.max(1, s.samples - 1); // s, the mean sample interval
+  const msDigits = Math.max(0, Math.min(3, Math.ceil(-Math.log10(dt * 1000) - 1e-9)));
+  const fineCols = ["critical_edge", ...mCols];
+  const cur = { t: null, fine: null, playing: false, raf: 0, seekRaf: 0, seekTo: null, urlTimer: 0 };
+  const nearest = (ts, t) => {
+    let lo = 0, hi = ts.length - 1;
+    while (hi - lo > 1) { const m = (lo + hi) >> 1; if (ts[m] < t) lo = m; else hi = m; }
+    return Math.abs(ts[hi] - t) < Math.abs(ts[lo] - t) ? hi : lo;
+  };
+  const covers = (c, t) => c && c.t.length && c.t[0] <= t + 1e-12 && t <= c.t.at(-1) + 1e-12;
+  // full-resolution samples around t (the window endpoint answers < 1,600 samples undecimated)
+  const fetchFine = async (t) => { cur.fine = (await fetchWindow(id, fineCols, t - 300 * dt, t + 300 * dt)).columns; };
+  function placePlotCursor(t) {
+    const x = alphaPlot.valToPos(t, "x");
+    if (!(x >= 0 && x <= alphaPlot.over.clientWidth)) return; // outside the zoom window
+    placing = true;
+    try { alphaPlot.setCursor({ left: x, top: alphaPlot.over.clientHeight / 2 }, true, true); } finally { placing = false; }
+  }
+  function seek3d(t) { // at most one seek of the scene per animation frame
+    cur.seekTo = t;
+    if (!cur.seekRaf) cur.seekRaf = requestAnimationFrame(() => { cur.seekRaf = 0; if (link3d) link3d.seek(cur.seekTo); });
+  }
+  function moveCursor(t, from, c = null, i = null) {
+    t = Math.min(Math.max(t, tFirst), tLast);
+    cur.t = t;
+    if (c) showCursor(c, i);
+    else { const src = covers(cur.fine, t) ? cur.fine : lastCols; if (src) showCursor(src, nearest(src.t, t)); }
+    timeOut.textContent = `t = ${(t * 1000).toFixed(msDigits)} ms`;
+    barReadout.textContent = poly.readout.textContent.replace(/^t = [^:]*: /, "");
+    timeOut.dataset.t = String(t);
+    if (from !== "plot") placePlotCursor(t);
+    if (from !== "scene") seek3d(t);
+    clearTimeout(cur.urlTimer);
+    cur.urlTimer = setTimeout(writeUrl, 300);
+  }
+  function writeUrl() {
+    if (location.pathname.replace(/\/+$/, "") !== `/analyses/${id}`) return;
+    const q = new URLSearchParams(location.search);
+    const r = group.range;
+    for (const [k, v] of [["from", r && r.min], ["to", r && r.max], ["t", cur.t]]) {
+      if (v === null || v === undefined) q.delete(k); else q.set(k, String(Number(v.toFixed(6))));
+    }
+    history.replaceState(history.state, "", `${location.pathname}${q.size ? `?${q}` : ""}`);
+  }
+  async function step(n) { // n samples on (negative: back)
+    if (cur.t === null) cur.t = s.t_min_alpha_hat;
+    let k = covers(cur.fine, cur.t) ? nearest(cur.fine.t, cur.t) : -1;
+    if (k < 0 || Math.abs(cur.fine.t[k] - cur.t) > dt || k + n < 0 || k + n >= cur.fine.t.length) {
+      await fetchFine(cur.t);
+      k = nearest(cur.fine.t, cur.t);
+    }
+    const k2 = Math.min(Math.max(k + n, 0), cur.fine.t.length - 1);
+    moveCursor(cur.fine.t[k2], "key", cur.fine, k2);
+  }
+  let keys = Promise.resolve();
+  const onKey = (e) => {
+    if ((e.key !== "ArrowLeft" && e.key !== "ArrowRight") || e.altKey || e.ctrlKey || e.metaKey) return;
+    if (e.target && e.target.closest && e.target.closest("input, textarea, select, [contenteditable]")) return; // (an iframe's elements are not this window's Element)
+    e.preventDefault();
+    stopPlay();
+    const n = (e.key === "ArrowRight" ? 1 : -1) * (e.shiftKey ? 10 : 1);
+    keys = keys.then(() => step(n)).catch(() => {});
+  };
+  document.addEventListener("keydown", onKey);
+  function stopPlay() {
+    cur.playing = false;
+    cancelAnimationFrame(cur.raf);
+    playBtn.textContent = "▶ Play";
+    playBtn.setAttribute("aria-pressed", "false");
+  }
+  function startPlay() {
+    if (cur.t === null || cur.t >= tLast) cur.t = tFirst;
+    cur.playing = true;
+    playBtn.textContent = "❚❚ Pause";
+    playBtn.setAttribute("aria-pressed", "true");
+    let last = null, t = cur.t; // s of motion; playback clock: rAF time (ms) x speed
+    const tick = (now) => {
+      if (!cur.playing) return;
+      if (last !== null) t += ((now - last) / 1000) * Number(speedSel.value);
+      last = now;
+      moveCursor(Math.min(t, tLast), "play");
+      if (t >= tLast) stopPlay();
+      else cur.raf = requestAnimationFrame(tick);
+    };
+    cur.raf = requestAnimationFrame(tick);
+  }
+  playBtn.addEventListener("click", () => (cur.playing ? stopPlay() : startPlay()));
+  stopCursor = () => {
+    stopPlay();
+    cancelAnimationFrame(cur.seekRaf);
+    clearTimeout(cur.urlTimer);
+    document.removeEventListener("keydown", onKey);
+    if (link3d) link3d.destroy();
+  };
+  cursorOn = true;
+  // the cursor starts at the permalink's time, else the least stable sample (full resolution)
+  const tStart = Number.isFinite(tUrl) ? Math.min(Math.max(tUrl, tFirst), tLast) : s.t_min_alpha_hat;
+  fetchFine(tStart).then(() => moveCursor(cur.fine.t[nearest(cur.fine.t, tStart)], "init")).catch(() => {});
   root.dataset.ready = "1"; // interactive: tests and bench/bench_dashboard.py wait for this
 
   onResize = () => group.resize(width());
   window.addEventListener("resize", onResize);
 
-  // --- 3D scene, after the plots are interactive ------------------------------------------
-  const scenePath = `${API}/analyses/${id}/scene.viser`;
-  sceneCard.append(h("div", { class: "plot-head" }, h("h2", {}, "3D playback"), h("a", { href: `/viser/?playbackPath=${encodeURIComponent(scenePath)}`, target: "_blank", rel: "noopener" }, "open full screen")),
-    h("iframe", { title: "3D playback of the motion (viser)", src: `/viser/?playbackPath=${encodeURIComponent(scenePath)}`, id: "scene-frame" }),
-    h("p", { class: "muted small" }, "Support polygon edges coloured by margin (green safe, amber near the threshold, red tipping); the critical edge is drawn thick. Arrow: base force on the platform."));
+  // --- 3D scene, loaded once the plots are interactive and the page is idle ----------------
+  // (its client is parsed on this page's thread: loading it later keeps the first hover fast)
+  const sceneUrl = `/viser/?playbackPath=${encodeURIComponent(`${API}/analyses/${id}/scene.viser`)}`;
+  const sceneBox = h("div", { class: "scene-box" }, h("p", { class: "muted small" }, "3D scene loading…"));
+  sceneCard.append(h("div", { class: "plot-head" }, h("h2", {}, "3D playback, on the time cursor"), h("a", { href: sceneUrl, target: "_blank", rel: "noopener" }, "open full screen")),
+    sceneBox,
+    h("p", { class: "muted small" }, "Floor: the support polygon, each edge labelled with its margin and coloured by it (green safe, amber near the threshold, red tipping; thick: critical), a dot in the edge's plot colour beside each label; the black disc is the system COM (line: from the COM down), the pink square the ZMP. Arrow: the arm's force on the platform, scaled to fit. The scene follows the page's cursor; its own play and scrub move the cursor."));
+  const idle = window.requestIdleCallback || ((f) => setTimeout(f, 0));
+  const sceneTimer = setTimeout(() => idle(() => {
+    if (!root.isConnected) return;
+    const frame = h("iframe", { title: "3D playback of the motion (viser)", src: sceneUrl, id: "scene-frame" });
+    sceneBox.replaceChildren(frame);
+    link3d = new SceneLink(frame, tFirst, (t) => { if (!cur.playing) moveCursor(t, "scene"); }, onKey);
+    if (cur.t !== null) link3d.seek(cur.t);
+  }, { timeout: 2000 }), 1200);
 
   async function refreshReviews() {
     a = await api(`/analyses/${id}`);
@@ -178,6 +308,8 @@ export async function render(root, [idText], ctx) {
 
   return () => {
     clearTimeout(poll);
+    clearTimeout(sceneTimer);
+    if (stopCursor) stopCursor();
     if (onResize) window.removeEventListener("resize", onResize);
     if (group) group.destroy();
   };
