@@ -7,7 +7,10 @@ and the measured one (--samples, default 10^5; also 10^6), waits for both, then 
 analysis page in Debian's headless Chromium (Playwright, 1366x768) and measures, in the
 browser, the time from navigation start to the page's ready mark (summary shown, the three
 timeline plots drawn with data, the polygon view set): the page is interactive then.  Also
-the time of one zoom (drag over a tenth of the α̂ plot until the refetched window is drawn).
+the first hover right after that mark (from the mousemove event's timestamp, so time the event
+waited for a busy main thread counts, to the frame after the polygon readout changed: the
+3D scene must not be loading then), and the time of one zoom (drag over a tenth of the α̂
+plot until the refetched window is drawn).
 Best and median of --repeats cold page loads (new browser context each: no HTTP cache).
 Ratios to the 1,000-sample page are from the same run.  Prints a Markdown block.
 """
@@ -46,7 +49,22 @@ def trajectory_csv(samples: int) -> bytes:
     return (header + "\n" + body + "\n").encode()
 
 
-def measure(browser, base: str, analysis_id: int) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+HOVER_JS = """() => {
+  const over = document.querySelector('#plot-alpha .u-over');
+  const out = document.querySelector('.polygon-readout');
+  window.__hover = new Promise((resolve) => {
+    let t0 = null;
+    over.addEventListener('mousemove', (e) => { if (t0 === null) t0 = e.timeStamp; }, { capture: true });
+    new MutationObserver((_, obs) => {
+      if (t0 === null) return;
+      obs.disconnect();
+      requestAnimationFrame(() => resolve(performance.now() - t0));
+    }).observe(out, { childList: true, characterData: true, subtree: true });
+  });
+}"""
+
+
+def measure(browser, base: str, analysis_id: int) -> tuple[float, float, float]:  # type: ignore[no-untyped-def]
     ctx = browser.new_context(viewport={"width": 1366, "height": 768})
     page = ctx.new_page()
     page.goto(base + "/login")
@@ -58,6 +76,9 @@ def measure(browser, base: str, analysis_id: int) -> tuple[float, float]:  # typ
     page.wait_for_selector(".page-analysis[data-ready='1']", timeout=120_000)
     ready_ms = page.evaluate("performance.now()")  # since this navigation started
     box = page.locator("#plot-alpha .u-over").bounding_box()
+    page.evaluate(HOVER_JS)
+    page.mouse.move(box["x"] + 0.3 * box["width"], box["y"] + 40)
+    hover_ms = page.evaluate("window.__hover")
     t0 = time.perf_counter()
     with page.expect_response(lambda r: "t_min=" in r.url) as resp:
         page.mouse.move(box["x"] + 0.45 * box["width"], box["y"] + 30)
@@ -68,7 +89,7 @@ def measure(browser, base: str, analysis_id: int) -> tuple[float, float]:  # typ
     page.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
     zoom_ms = (time.perf_counter() - t0) * 1000
     ctx.close()
-    return ready_ms, zoom_ms
+    return ready_ms, hover_ms, zoom_ms
 
 
 def main() -> None:
@@ -119,7 +140,7 @@ def main() -> None:
                 ids[n] = r.json()["id"]
             from playwright.sync_api import sync_playwright
 
-            results: dict[int, tuple[list[float], list[float]]] = {}
+            results: dict[int, tuple[list[float], list[float], list[float]]] = {}
             with sync_playwright() as p:
                 browser = p.chromium.launch(
                     executable_path=CHROMIUM,
@@ -128,10 +149,10 @@ def main() -> None:
                 measure(browser, base, ids[1000])  # warm the server's caches once
                 for _ in range(a.repeats):
                     for n, aid in ids.items():
-                        ready, zoom = measure(browser, base, aid)
-                        results.setdefault(n, ([], []))
-                        results[n][0].append(ready)
-                        results[n][1].append(zoom)
+                        for series, value in zip(
+                            results.setdefault(n, ([], [], [])), measure(browser, base, aid), strict=True
+                        ):
+                            series.append(value)
                 browser.close()
         finally:
             server.terminate()
@@ -142,13 +163,15 @@ def main() -> None:
         f"### Dashboard ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, Chromium headless, 1366x768)\n"
     )
     print(
-        "| analysis | page interactive, best / median | ratio to 1,000 samples | zoom redraw, best / median |"
+        "| analysis | page interactive, best / median | ratio to 1,000 samples "
+        "| first hover after ready, best / median / worst | zoom redraw, best / median |"
     )
-    print("|---|---|---|---|")
-    for n, (ready, zoom) in results.items():
+    print("|---|---|---|---|---|")
+    for n, (ready, hover, zoom) in results.items():
         print(
             f"| {n:,} samples | **{min(ready):.0f}** / {statistics.median(ready):.0f} ms | "
-            f"{min(ready) / ref:.2f}x | {min(zoom):.0f} / {statistics.median(zoom):.0f} ms |"
+            f"{min(ready) / ref:.2f}x | {min(hover):.0f} / {statistics.median(hover):.0f} / "
+            f"{max(hover):.0f} ms | {min(zoom):.0f} / {statistics.median(zoom):.0f} ms |"
         )
 
 
