@@ -108,7 +108,3 @@ export function edgeDirection(polygon, i) {
   const names = ["front", "front-left", "left", "rear-left", "rear", "rear-right", "right", "front-right"];
   return names[((Math.round(ang / 45) % 8) + 8) % 8];
 }
-
-// The categorical palette for edges e1..e8 (colour-blind-friendly, Okabe-Ito).
-export const EDGE_COLORS = ["#E69F00", "#56B4E9", "#009E73", "#F0E442", "#0072B2", "#D55E00", "#CC79A7", "#999999"];
-export const edgeColor = (i) => EDGE_COLORS[(i - 1) % EDGE_COLORS.length];

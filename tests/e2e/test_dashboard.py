@@ -80,7 +80,9 @@ def test_upload_analyse_plot_scene_review(page, tmp_path):
         assert p.locator(f"{plot} canvas").count() == 1
 
     # the polygon view follows the cursor: the critical edge changes over the motion
-    box = p.locator("#plot-alpha .u-over").bounding_box()
+    plot_area = p.locator("#plot-alpha .u-over")
+    plot_area.scroll_into_view_if_needed()  # below the answer-first headline at 1366×768
+    box = plot_area.bounding_box()
     seen: dict[str, str] = {}
     for frac in np.linspace(0.03, 0.97, 25):
         p.mouse.move(box["x"] + frac * box["width"], box["y"] + box["height"] / 2)

@@ -5,6 +5,7 @@ import { api, API } from "../api.js";
 import { badge, edgeDirection, fmt, fmtTime, h, link, problemView, toast, verdictBadge } from "../dom.js";
 import { fetchWindow, hLines, PlotGroup, shadeSegments } from "../plot.js";
 import { PolygonView } from "../polygon.js";
+import { exportPng } from "../export.js";
 import { edgeColor } from "../names.js";
 import { SceneLink } from "../scene3d.js";
 import { answerFirst, headlineSentence, summaryRows } from "../headline.js";
@@ -173,6 +174,7 @@ export async function render(root, [idText], ctx) {
   group.add(alphaPlot, ["alpha_hat", "alpha", "critical_edge", ...(band ? ["alpha_hat_lo", "alpha_hat_hi"] : [])]);
   group.add(wrenchPlot, WRENCH.map(([k]) => k));
   group.add(edgesPlot, mCols);
+  addPngExports(root, id, [[alphaPlot, "alpha_hat", "α̂(t)"], [wrenchPlot, "base_wrench", "base wrench"], [edgesPlot, "per_edge", "per edge"]]);
   await group.load();
   const tFirst = group.full.columns.t[0], tLast = group.full.columns.t.at(-1);
   // permalink: ?from=&to= the zoom window (s), ?t= the cursor (s)
@@ -363,7 +365,19 @@ function downloadsCard(a, traj, sysrev) {
       h("li", {}, h("a", { href: `${API}/analyses/${a.id}/timeline?format=csv`, download: true }, "Timeline (CSV, every sample)")),
       h("li", {}, h("a", { href: `${API}/trajectories/${traj.id}/original`, download: true }, `Trajectory as uploaded (${traj.name})`)),
       h("li", {}, h("a", { href: `${API}/system-revisions/${sysrev.id}`, download: `system_rev${sysrev.revision}.json` }, `System revision ${sysrev.revision} (JSON)`)),
-      h("li", {}, h("a", { href: `${API}/parameter-set-revisions/${a.parameter_set_revision_id}`, download: `parameters_${a.parameter_set_revision_id}.json` }, "Parameter set revision (JSON)"))));
+      h("li", {}, h("a", { href: `${API}/parameter-set-revisions/${a.parameter_set_revision_id}`, download: `parameters_${a.parameter_set_revision_id}.json` }, "Parameter set revision (JSON)")),
+      h("li", {}, h("a", { href: `/analyses/${a.id}/report`, "data-link": true }, "Review record (print / PDF)")),
+      h("li", { class: "png-exports" }, "Plots as PNG: ")));
+}
+
+// PNG buttons for the plots, in the downloads card (export.js draws title and legend in)
+function addPngExports(root, id, plots) {
+  const li = root.querySelector(".png-exports");
+  if (!li) return;
+  plots.forEach(([u, name, title], k) => {
+    if (k) li.append(" · ");
+    li.append(h("button", { type: "button", class: "link", onclick: () => exportPng(u, `analysis${id}_${name}.png`, title) }, title));
+  });
 }
 
 async function reviewCard(a, ctx, edgeName, onReviewed) {
