@@ -212,6 +212,10 @@ def test_a_motion_that_tips_from_the_start_is_unstable_and_failed_ones_come_firs
     sentence = p.inner_text(".summary .sentence")
     assert sentence.startswith("Unstable from the first sample"), sentence
     assert "max |α| (every sample tips)" in kv(p, "α_nom"), kv(p, "α_nom")
+    # the advisor's answer, right under the headline: no timing helps a pose that tips at rest
+    # (SPEC §2: slowing scales the dynamic part only)
+    assert "No speed is safe" in p.inner_text(".advice-speed"), p.inner_text(".advisor-answer")
+    assert a["summary"]["advice"]["speed"]["min_time_scale"] is None, a["summary"]["advice"]
     page.shot("13_unstable_from_the_start")
 
     # a failed analysis: its stored arrays lost from the data directory
