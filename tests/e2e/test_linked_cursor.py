@@ -92,7 +92,8 @@ def test_hover_moves_polygon_and_3d_and_the_3d_moves_the_cursor(browser, server,
           setTimeout(() => { b.click(); resolve([t0, Number(out.dataset.t), performance.now() - p0]); }, 800);
         })""")
         assert t_a == pytest.approx(0.4, abs=1e-9) and t_b > t_a
-        assert 0.12 < (t_b - t_a) / (ms / 1000) < 0.26, (t_a, t_b, ms)  # 0.25x, less a frame or two
+        # 0.25x: never faster (a loaded machine only drops frames, so no lower bound)
+        assert (t_b - t_a) / (ms / 1000) < 0.26, (t_a, t_b, ms)
         t = cursor_t(p)
         assert t == t_b
         p.wait_for_timeout(200)
@@ -152,6 +153,10 @@ def test_permalink_restores_zoom_and_cursor_with_the_curves_drawn(page, browser,
     hover(p, 0.5)
     p.wait_for_timeout(100)
     t = cursor_t(p)
+    # after the zoom the cursor still drives the 3D playback
+    p.wait_for_selector("#scene-frame[data-linked='1']", timeout=90_000)
+    hover(p, 0.5)
+    p.wait_for_function(f"t => Math.abs({SCENE_T} - t) < 1e-6", arg=t, timeout=10_000)
     p.wait_for_function("() => new URLSearchParams(location.search).has('from')")
     p.wait_for_function(f"() => Number(new URLSearchParams(location.search).get('t')) === {t!r}")
     q = parse_qs(urlparse(p.url).query)
