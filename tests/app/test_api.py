@@ -306,9 +306,14 @@ def test_the_dashboard_files_may_live_elsewhere(tmp_path, request):
 
     static = tmp_path / "static"
     (static / "node_modules/uplot/dist").mkdir(parents=True)
+    (static / "node_modules/swagger-ui-dist").mkdir(parents=True)
     (static / "index.html").write_text("<!doctype html><title>elsewhere</title>")
-    assert missing_assets(static) == [str(static / "node_modules/uplot/dist/uPlot.iife.min.js")]
+    assert missing_assets(static) == [
+        str(static / "node_modules/uplot/dist/uPlot.iife.min.js"),
+        str(static / "node_modules/swagger-ui-dist/swagger-ui-bundle.js"),
+    ]
     (static / "node_modules/uplot/dist/uPlot.iife.min.js").write_text("/* uplot */")
+    (static / "node_modules/swagger-ui-dist/swagger-ui-bundle.js").write_text("/* swagger */")
     assert missing_assets(static) == []
     s = make_settings("sqlite", tmp_path / "db", request, static_dir=static)
     upgrade(s)
