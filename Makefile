@@ -22,8 +22,8 @@ $(NODE_STAMP): static/package.json static/package-lock.json
 	npm ci --prefix static --no-audit --no-fund --loglevel=error
 	touch $(NODE_STAMP)
 
-serve: $(STAMP)  ## the service with embedded defaults (SQLite in ./data, workers, demo data)
-	$(BIN)/tipover serve
+serve: $(STAMP)  ## the service with embedded defaults (SQLite in ./data, workers, demo data); ARGS="--port 8001"
+	$(BIN)/tipover serve $(ARGS)
 
 demo: $(STAMP)  ## analyse the bundled thesis §5.4 example (q1 quintic, T = 0.5 s) with the CLI
 	mkdir -p out
