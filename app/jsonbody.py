@@ -4,8 +4,10 @@ Python's ``json`` module answers a hostile document with a ``RecursionError`` (d
 a ``ValueError`` about ``sys.set_int_max_str_digits`` (a 5000-digit integer) or a bare
 ``JSONDecodeError``; FastAPI turns the first two into a generic 400 that names nothing.
 :func:`check_json` refuses each with a 422 whose detail and ``errors`` entry name the problem,
-its line, column and byte offset, and how to fix it.  It runs in a worker thread (the gate,
-``app/gate.py``), never on the event loop, and only on bodies within the route's size limit.
+its line, column and byte offset, and how to fix it, located with the engine's own JSON-file
+helpers (:mod:`core.jsonfile`) under this API's stricter limits.  It runs in a worker thread
+(the gate, ``app/gate.py``), never on the event loop, and only on bodies within the route's
+size limit.
 """
 
 from __future__ import annotations
@@ -14,17 +16,13 @@ import json
 import re
 from typing import Any
 
-import numpy as np
-
 from app.errors import Unprocessable
+from core.jsonfile import long_integer_at, masked, too_deep, where
 
 MAX_DEPTH = 64
 """Deepest nesting of arrays and objects accepted (system documents nest about 6 deep)."""
 MAX_INT_DIGITS = 100
 """Longest integer literal accepted, in digits (ids and counts have a handful)."""
-
-_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"', re.DOTALL)
-_LONG_INT = re.compile(rb"(?<![\w.+-])-?\d{%d,}(?![\w.])" % (MAX_INT_DIGITS + 1))
 
 
 class _Refused:
@@ -47,40 +45,15 @@ def _path_of_refused(node: Any, path: tuple[str, ...] = ()) -> tuple[tuple[str, 
     return None
 
 
-def _where(body: bytes, pos: int) -> tuple[int, int]:
-    """1-based (line, column) of byte offset ``pos``."""
-    line = body.count(b"\n", 0, pos) + 1
-    column = pos - (body.rfind(b"\n", 0, pos) + 1) + 1
-    return line, column
-
-
 def _refuse(
     body: bytes, pos: int, problem: str, hint: str, path: tuple[str, ...] = ()
 ) -> Unprocessable:
-    line, column = _where(body, pos)
+    line, column = where(body, pos)
     field = ".".join(("body", *path))
     named = f" in {'.'.join(path)}" if path else ""
     detail = f"request body is not acceptable JSON: {problem}{named} at line {line}, column {column}; {hint}"
     entry = {"field": field, "line": line, "column": column, "offset": pos, "message": problem, "hint": hint}
     return Unprocessable(detail, errors=[entry])
-
-
-def _masked(body: bytes) -> bytes:
-    """``body`` with the contents of every string literal replaced by ``x`` (same length), so
-    brackets and digits inside strings are not counted."""
-    return _STRING.sub(lambda m: b'"' + b"x" * (len(m.group()) - 2) + b'"', body)
-
-
-def _too_deep(masked: bytes) -> int | None:
-    """Byte offset of the first bracket nested deeper than :data:`MAX_DEPTH`, else None."""
-    if not masked:
-        return None
-    a = np.frombuffer(masked, dtype=np.uint8)
-    step = ((a == ord("[")) | (a == ord("{"))).astype(np.int32)
-    step -= ((a == ord("]")) | (a == ord("}"))).astype(np.int32)
-    over = np.cumsum(step) > MAX_DEPTH
-    at = int(np.argmax(over))
-    return at if over[at] else None
 
 
 def check_json(body: bytes) -> Any:
@@ -92,8 +65,7 @@ def check_json(body: bytes) -> Any:
     except UnicodeDecodeError as e:
         hint = "send the document encoded as UTF-8"
         raise _refuse(body, e.start, "a byte that is not UTF-8", hint) from None
-    masked = _masked(body)
-    at = _too_deep(masked)
+    at = too_deep(body, MAX_DEPTH)
     if at is not None:
         raise _refuse(
             body,
@@ -120,10 +92,10 @@ def check_json(body: bytes) -> Any:
         return document
     path, first = found
     if first.literal.lstrip("-").isdigit():
-        m = _LONG_INT.search(masked)
         problem = f"an integer with more than {MAX_INT_DIGITS} digits"
-        raise _refuse(body, m.start() if m else 0, problem, "send numbers that fit a 64-bit float", path)
+        pos = long_integer_at(body, MAX_INT_DIGITS)
+        raise _refuse(body, pos, problem, "send numbers that fit a 64-bit float", path)
     token = first.literal.lstrip("-").encode()
-    m = re.search(rb"(?<![\w\"])-?" + re.escape(token) + rb"(?![\w])", masked)
+    m = re.search(rb"(?<![\w\"])-?" + re.escape(token) + rb"(?![\w])", masked(body))
     hint = "send a finite number, or null where the field allows it"
     raise _refuse(body, m.start() if m else 0, f"{first.literal} is not a JSON number", hint, path)

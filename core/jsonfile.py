@@ -34,13 +34,13 @@ _HINT = {
 }
 
 
-def _where(data: bytes, pos: int) -> tuple[int, int]:
+def where(data: bytes, pos: int) -> tuple[int, int]:
     """1-based (line, column in characters) of byte offset ``pos``."""
     start = data.rfind(b"\n", 0, pos) + 1
     return data.count(b"\n", 0, pos) + 1, len(data[start:pos].decode("utf-8", "replace")) + 1
 
 
-def _masked(data: bytes) -> bytes:
+def masked(data: bytes) -> bytes:
     """``data`` with every string literal's contents replaced by ``x`` (same length): escaped
     quotes and brackets or digits inside strings are no longer seen."""
     return _STRING.sub(lambda m: b'"' + b"x" * (len(m.group()) - 2) + b'"', data)
@@ -88,15 +88,15 @@ def _nth_structure_byte(data: bytes, n: int) -> int:
     return len(data)
 
 
-def _long_integer(data: bytes, digits: int) -> int:
-    """Byte offset of the first integer literal of more than ``digits`` digits (0 if none is
-    found, which cannot happen after the parser refused one)."""
-    m = re.search(rb"(?<![\w.+-])-?\d{%d,}(?![\w.])" % (digits + 1), _masked(data))
+def long_integer_at(data: bytes, digits: int) -> int:
+    """Byte offset of the first integer literal (outside strings) of more than ``digits``
+    digits, 0 if there is none."""
+    m = re.search(rb"(?<![\w.+-])-?\d{%d,}(?![\w.])" % (digits + 1), masked(data))
     return m.start() if m else 0
 
 
 def _refuse(data: bytes, pos: int, source: str, problem: str, hint: str) -> InputError:
-    line, column = _where(data, pos)
+    line, column = where(data, pos)
     return InputError(f"invalid JSON: {problem} at column {column}", source=source, row=line, hint=hint)
 
 
@@ -123,7 +123,7 @@ def parse_json(data: bytes | str, source: str) -> Any:
         raise _refuse(raw, 0, source, "nested too deeply to parse", _HINT["depth"]) from None
     except ValueError:  # int(): more digits than sys.get_int_max_str_digits()
         digits = sys.get_int_max_str_digits()
-        pos = _long_integer(raw, digits)
+        pos = long_integer_at(raw, digits)
         raise _refuse(raw, pos, source, f"integer with more than {digits} digits", _HINT["digits"]) from None
 
 

@@ -155,7 +155,7 @@ def test_nan_is_not_json(service: Service) -> None:
     assert problem["errors"][0]["field"] == "body.warn_alpha_hat"
 
 
-def test_a_good_document_still_works_and_is_parsed_once(service: Service) -> None:
+def test_a_good_document_goes_through_the_gate_unchanged(service: Service) -> None:
     """A valid system document goes through the gate unchanged (the demo preset)."""
     from importlib.resources import files
 
