@@ -4,6 +4,7 @@
 import { api } from "../api.js";
 import { badge, edgeDirection, fmt, fmtTime, h, link, verdictBadge } from "../dom.js";
 import { exportPng } from "../export.js";
+import { headlineSentence, summaryRows } from "../headline.js";
 import { edgeColor } from "../names.js";
 import { fetchWindow, hLines, shadeSegments } from "../plot.js";
 
@@ -54,18 +55,6 @@ export async function render(root, [idText], ctx) {
   return () => { for (const u of made) u.destroy(); };
 }
 
-// The verdict in one sentence (the analysis page's wording: SPEC §4, α̂ < 0 tips over).
-export function sentence(s, edgeName) {
-  const iv = s.unstable_intervals || [];
-  const at = `minimum α̂ ${fmt(s.min_alpha_hat, 3)} at ${fmt(s.t_min_alpha_hat, 3)} s on ${edgeName(s.critical_edge_at_min)}`;
-  if (!iv.length) return `Stays stable over the whole motion: ${at}; the margin never falls below ${fmt(s.min_margin_mm, 3)} mm.`;
-  const parts = iv.map((i) => {
-    const edges = i.edges.length === 1 ? `the ${edgeName(i.edges[0])} edge` : `edges ${i.edges.map((e) => `e${e}`).join(" → ")}`;
-    return `over ${edges} between ${fmt(i.t_start, 3)} s and ${fmt(i.t_end, 3)} s`;
-  });
-  return `${s.unstable_at_start ? "Unstable from the first sample: tips " : "Tips "}${parts.join("; and ")}; ${at}.`;
-}
-
 function nominalText(s) {
   const used = s.nominal_used || (typeof s.nominal === "number" ? "value" : s.nominal);
   const words = { first: "α at the first sample", max: "α of the most stable sample", max_abs: "max |α| (every sample tips)", value: "the given value" }[used] || String(s.nominal);
@@ -78,16 +67,17 @@ function verdictSection(a, s, sysrev, edgeName) {
   const threshold = sysrev.warn_alpha_hat !== null ? `α̂ < ${fmt(sysrev.warn_alpha_hat)}` : sysrev.warn_margin_mm !== null ? `margin < ${fmt(sysrev.warn_margin_mm)} mm` : "none set";
   return h("section", { class: `record-section record-verdict verdict-${s.verdict}`, "aria-label": "verdict" },
     h("h2", {}, "Verdict"),
-    h("p", { class: "sentence" }, sentence(s, edgeName)),
+    h("p", { class: "sentence" }, headlineSentence(s, edgeName)),
     h("dl", { class: "kv" },
       kv("verdict", `${s.verdict}${a.flagged ? " — flagged for review" : ""}`),
       kv("min α̂", `${fmt(s.min_alpha_hat, 4)} at ${fmt(s.t_min_alpha_hat, 4)} s (${edgeName(s.critical_edge_at_min)})`),
-      kv("min margin", `${fmt(s.min_margin_mm, 4)} mm at ${fmt(s.t_min_margin_mm, 4)} s`),
+      kv("min margin", `${fmt(s.min_margin_mm, 4)} mm at ${fmt(s.t_min_margin_mm, 4)} s (α-critical edge)`),
+      ...summaryRows(s, edgeName, kv),
       kv("unstable intervals", (s.unstable_intervals || []).length ? s.unstable_intervals.map((i) => `${fmt(i.t_start, 4)}–${fmt(i.t_end, 4)} s (${i.edges.map((e) => `e${e}`).join(" → ")})`).join("; ") : "none"),
       kv("warning threshold", threshold),
       kv("motion", `${fmt(s.duration_s, 4)} s, ${s.samples.toLocaleString()} samples`),
       kv("α_nom", nominalText(s)),
-      kv("total mass", `${fmt(s.total_mass_kg, 4)} kg`),
+      kv("total mass", `${fmt(s.total_mass_kg, 4)} kg (without payload)`),
       kv("computed in", `${fmt(a.compute_s * 1000, 3)} ms`)),
     s.uncertainty ? h("p", { class: "small" }, h("strong", {}, "Parameter uncertainty: "),
       `lowest α̂ − ${fmt(s.uncertainty.z, 3)}σ = ${fmt(s.uncertainty.min_alpha_hat_lo, 3)}. `, h("span", { class: "muted" }, s.uncertainty.approximation || "")) : "",
