@@ -14,14 +14,13 @@ stderr saying what is wrong and how to fix it.
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-from core.cli import EXIT_INPUT
+from tipover.core.cli.arguments import EXIT_INPUT, positive_number
 
 ROLES = ("viewer", "operator", "editor", "admin")  # as app.security.ROLES (not imported: slow)
 USERNAME = re.compile(r"^[A-Za-z0-9_.@-]{1,100}$")  # as the API's UserIn
@@ -31,17 +30,6 @@ DEFAULT_BASE_URL = "http://127.0.0.1:8000"
 
 class CommandError(Exception):
     """What is wrong, as one line for stderr (exit code 2)."""
-
-
-def positive_number(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return value
 
 
 def login_link_hint(base: str, data_dir: str | None) -> str:
@@ -57,8 +45,8 @@ def login_link_hint(base: str, data_dir: str | None) -> str:
 @contextmanager
 def _session(args: argparse.Namespace) -> Iterator[Any]:
     """A committed-on-success session on the migrated database of ``args``/the environment."""
-    from app.config import Settings
-    from app.db import Database, check_migrated
+    from tipover.app.config import Settings
+    from tipover.app.db import Database, check_migrated
 
     settings = Settings(**({"data_dir": args.data_dir} if getattr(args, "data_dir", None) else {}))
     db = Database(settings)
@@ -73,7 +61,7 @@ def _session(args: argparse.Namespace) -> Iterator[Any]:
 def _user(s: Any, name: str) -> Any:
     from sqlalchemy import select
 
-    from app.models import User
+    from tipover.app.models import User
 
     user = s.scalar(select(User).where(User.username == name))
     if user is None:
@@ -84,8 +72,8 @@ def _user(s: Any, name: str) -> Any:
 def create_user(args: argparse.Namespace) -> int:
     from sqlalchemy import select
 
-    from app.audit import record
-    from app.models import User
+    from tipover.app.audit import record
+    from tipover.app.models import User
 
     if not USERNAME.match(args.name):
         raise CommandError(f"invalid username {args.name!r}: 1-100 of A-Z a-z 0-9 _ . @ -")
@@ -122,8 +110,8 @@ def _read_password(name: str, from_stdin: bool) -> str:
 
 
 def set_password(args: argparse.Namespace) -> int:
-    from app.audit import record
-    from app.security import hash_password
+    from tipover.app.audit import record
+    from tipover.app.security import hash_password
 
     with _session(args) as s:
         user = _user(s, args.name)  # before asking: no password typed for nothing
@@ -140,8 +128,8 @@ def set_password(args: argparse.Namespace) -> int:
 
 
 def login_link(args: argparse.Namespace) -> int:
-    from app.audit import record
-    from app.security import create_login_link
+    from tipover.app.audit import record
+    from tipover.app.security import create_login_link
 
     with _session(args) as s:
         user = _user(s, args.name)

@@ -6,7 +6,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from app.models import AuditEntry
+from tipover.app.models import AuditEntry
 
 
 def record(

@@ -34,8 +34,8 @@ from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session
 
-from app.errors import StorageError
-from app.models import Blob
+from tipover.app.errors import StorageError
+from tipover.app.models import Blob
 
 Bind = Session | Connection | Engine
 

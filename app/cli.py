@@ -17,28 +17,27 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from app.accounts_cli import add_user_parser, login_link_hint, positive_number
-from core.advise_cli import add_advise_parser
-from core.cli import EXIT_INPUT, add_analyze_parser, run_guarded
-from core.identify_cli import add_identify_parser
+from tipover.app.accounts_cli import add_user_parser, login_link_hint
+from tipover.core.cli.arguments import EXIT_INPUT, positive_number, run_guarded
+from tipover.core.cli.main import build_parser
 
 
 def _settings(args: argparse.Namespace):  # type: ignore[no-untyped-def]
-    from app.config import Settings
+    from tipover.app.config import Settings
 
     overrides = {k: v for k, v in {"data_dir": getattr(args, "data_dir", None)}.items() if v is not None}
     return Settings(**overrides)
 
 
 def serve(args: argparse.Namespace) -> int:
-    from app.memory import configure
+    from tipover.app.memory import configure
 
     configure()  # before the upload and analysis processes start: they inherit it
     import uvicorn
 
-    from app.db import Database, upgrade
-    from app.main import create_app, warm_up
-    from app.seed import ensure_admin, seed_demo
+    from tipover.app.db import Database, upgrade
+    from tipover.app.main import create_app, warm_up
+    from tipover.app.seed import ensure_admin, seed_demo
 
     settings = _settings(args)
     upgrade(settings)
@@ -49,12 +48,12 @@ def serve(args: argparse.Namespace) -> int:
     db.engine.dispose()
     # _maintain checkpoints SQLite
     app = create_app(settings, autocheckpoint=False, upload_processes=settings.upload_processes)
-    from app.analyses.service import dispatch
+    from tipover.app.analyses.service import dispatch
 
     dispatch(app.state, queued)
     pool = None
     if settings.worker == "embedded" and settings.workers > 0:
-        from app.worker.embedded import WorkerPool
+        from tipover.app.worker.embedded import WorkerPool
 
         pool = WorkerPool(settings, settings.workers)
         pool.start()
@@ -62,7 +61,7 @@ def serve(args: argparse.Namespace) -> int:
     stop = threading.Event()
     threading.Thread(target=_maintain, args=(app.state, pool, stop), daemon=True).start()
     base = f"http://{args.host}:{args.port}"
-    from app.web.routes import missing_assets, static_dir
+    from tipover.app.web.routes import missing_assets, static_dir
 
     if missing := missing_assets(static_dir(settings.static_dir)):
         print(
@@ -106,10 +105,10 @@ def _start_live_viewer(app, base: str):  # type: ignore[no-untyped-def]
     issue 12); the viser server itself listens on no TCP port (app/viz/relay.py)."""
     from sqlalchemy import select
 
-    from app.analyses.scene import scene_input
-    from app.models import Analysis, Trajectory
-    from app.viz.live import start_live
-    from app.web.live import mount_live
+    from tipover.app.analyses.scene import scene_input
+    from tipover.app.models import Analysis, Trajectory
+    from tipover.app.viz.live import start_live
+    from tipover.app.web.live import mount_live
 
     db = app.state.db
 
@@ -149,9 +148,9 @@ def _maintain(state, pool, stop: threading.Event) -> None:  # type: ignore[no-un
     A failing tick (the database or the broker away) is logged and retried on the next one."""
     import logging
 
-    from app.analyses.service import dispatch
-    from app.db import checkpoint
-    from app.worker.jobs import expired, stuck
+    from tipover.app.analyses.service import dispatch
+    from tipover.app.db import checkpoint
+    from tipover.app.worker.jobs import expired, stuck
 
     log = logging.getLogger("tipover")
     settings = state.settings
@@ -164,7 +163,7 @@ def _maintain(state, pool, stop: threading.Event) -> None:  # type: ignore[no-un
             if pool is not None:
                 pool.check()
             if settings.worker == "celery" and tick % period == 0:
-                from app.worker.celery_app import waiting
+                from tipover.app.worker.celery_app import waiting
 
                 ids = expired(state.db)
                 if waiting() == 0:
@@ -175,7 +174,7 @@ def _maintain(state, pool, stop: threading.Event) -> None:  # type: ignore[no-un
 
 
 def db_command(args: argparse.Namespace) -> int:
-    from app.db import downgrade, upgrade
+    from tipover.app.db import downgrade, upgrade
 
     settings = _settings(args)
     if args.action == "upgrade":
@@ -191,10 +190,10 @@ def token_command(args: argparse.Namespace) -> int:
 
     from sqlalchemy import select
 
-    from app.audit import record
-    from app.db import Database, check_migrated
-    from app.models import User, utcnow
-    from app.security import create_token
+    from tipover.app.audit import record
+    from tipover.app.db import Database, check_migrated
+    from tipover.app.models import User, utcnow
+    from tipover.app.security import create_token
 
     settings = _settings(args)
     db = Database(settings)
@@ -221,7 +220,7 @@ def token_command(args: argparse.Namespace) -> int:
 
 
 def worker_command(args: argparse.Namespace) -> int:
-    from app.memory import configure
+    from tipover.app.memory import configure
 
     configure()
     settings = _settings(args)
@@ -230,24 +229,20 @@ def worker_command(args: argparse.Namespace) -> int:
 
         if args.data_dir:  # the tasks read their settings from the environment
             os.environ["TIPOVER_DATA_DIR"] = args.data_dir
-        from app.worker.celery_app import celery
+        from tipover.app.worker.celery_app import celery
 
         celery.worker_main(
             ["worker", "--loglevel=INFO", f"--concurrency={args.concurrency}", "--pool=prefork"]
         )
         return 0
-    from app.worker.embedded import worker_loop
+    from tipover.app.worker.embedded import worker_loop
 
     worker_loop(settings, "standalone", record_scenes=True)
     return 0
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="tipover", description="Tip-over review for mobile manipulators.")
-    sub = p.add_subparsers(dest="command", required=True)
-    add_analyze_parser(sub)
-    add_advise_parser(sub)
-    add_identify_parser(sub)
+def add_service_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """The service's sub-commands, added to the engine's parser (``core.cli.analyze.main``)."""
     s = sub.add_parser("serve", help="run the service (API + embedded workers)")
     s.add_argument("--host", default="127.0.0.1")
     s.add_argument("--port", type=int, default=8000)
@@ -275,13 +270,12 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--concurrency", type=int, default=2)
     w.add_argument("--data-dir")
     w.set_defaults(run=worker_command)
-    return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from app.errors import NotMigratedError
+    from tipover.app.errors import NotMigratedError
 
-    args = _parser().parse_args(argv)
+    args = build_parser(extra=(add_service_parsers,)).parse_args(argv)
     try:
         return run_guarded(args)
     except NotMigratedError as e:

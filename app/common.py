@@ -13,7 +13,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, field_validator
 from sqlalchemy import String
 from sqlalchemy.orm import Session
 
-from app.errors import NotFound, Unprocessable
+from tipover.app.errors import NotFound, Unprocessable
 
 T = TypeVar("T")
 M = TypeVar("M")

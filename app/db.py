@@ -12,10 +12,11 @@ from pathlib import Path
 from sqlalchemy import Engine, create_engine, event, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.config import Settings
-from app.errors import NotMigratedError
+from tipover.app.config import Settings
+from tipover.app.errors import NotMigratedError
 
-MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+# the top-level alembic/ of a checkout; tipover/alembic in the wheel
+MIGRATIONS = Path(__file__).resolve().parents[1] / "alembic"
 log = logging.getLogger("tipover")
 
 

@@ -19,7 +19,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy.exc import DataError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from core.errors import InputError
+from tipover.core.errors import InputError
 
 log = logging.getLogger("tipover")
 PROBLEM = "application/problem+json"

@@ -35,9 +35,9 @@ from starlette.requests import Request
 from starlette.responses import Response
 from starlette.types import Receive, Scope
 
-from app.errors import TooLarge
-from app.jsonbody import check_json
-from app.security import Principal, admit
+from tipover.app.errors import TooLarge
+from tipover.app.jsonbody import check_json
+from tipover.app.security import Principal, admit
 
 PUBLIC_JSON_BYTES = 64 * 2**10
 """Body limit of routes that take JSON without a login (the login itself)."""

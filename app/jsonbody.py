@@ -16,8 +16,8 @@ import json
 import re
 from typing import Any
 
-from app.errors import Unprocessable
-from core.jsonfile import long_integer_at, masked, too_deep, where
+from tipover.app.errors import Unprocessable
+from tipover.core.jsonfile import long_integer_at, masked, too_deep, where
 
 MAX_DEPTH = 64
 """Deepest nesting of arrays and objects accepted (system documents nest about 6 deep)."""

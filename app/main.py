@@ -5,27 +5,27 @@ from __future__ import annotations
 from fastapi import APIRouter, FastAPI, Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.advice.router import router as advice_router
-from app.analyses.retimed import router as retimed_router
-from app.analyses.router import router as analyses_router
-from app.analyses.timeline import TableCache
-from app.analyses.waiting import Waiters
-from app.config import Settings
-from app.db import Database, check_migrated
-from app.errors import PROBLEM_RESPONSES, install_handlers, problem
-from app.headers import SecurityHeaders
-from app.identifications.router import router as identifications_router
-from app.parameter_sets.router import revisions_router as parameter_revisions_router
-from app.parameter_sets.router import router as parameter_sets_router
-from app.reviews.router import router as reviews_router
-from app.security import TokenCache
-from app.systems.router import revisions_router as system_revisions_router
-from app.systems.router import router as systems_router
-from app.trajectories.prepare import UploadProcesses
-from app.trajectories.router import router as trajectories_router
-from app.users.router import login_link_router
-from app.users.router import router as users_router
-from app.web.routes import mount_dashboard, static_dir
+from tipover.app.advice.router import router as advice_router
+from tipover.app.analyses.retimed import router as retimed_router
+from tipover.app.analyses.router import router as analyses_router
+from tipover.app.analyses.timeline import TableCache
+from tipover.app.analyses.waiting import Waiters
+from tipover.app.config import Settings
+from tipover.app.db import Database, check_migrated
+from tipover.app.errors import PROBLEM_RESPONSES, install_handlers, problem
+from tipover.app.headers import SecurityHeaders
+from tipover.app.identifications.router import router as identifications_router
+from tipover.app.parameter_sets.router import revisions_router as parameter_revisions_router
+from tipover.app.parameter_sets.router import router as parameter_sets_router
+from tipover.app.reviews.router import router as reviews_router
+from tipover.app.security import TokenCache
+from tipover.app.systems.router import revisions_router as system_revisions_router
+from tipover.app.systems.router import router as systems_router
+from tipover.app.trajectories.prepare import UploadProcesses
+from tipover.app.trajectories.router import router as trajectories_router
+from tipover.app.users.router import login_link_router
+from tipover.app.users.router import router as users_router
+from tipover.app.web.routes import mount_dashboard, static_dir
 
 API = "/api/v1"
 

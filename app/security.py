@@ -37,8 +37,8 @@ from fastapi import Depends, Request
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
-from app.errors import Forbidden, NotAuthenticated, TooManyRequests
-from app.models import ApiToken, BrowserSession, LoginLink, User, utcnow
+from tipover.app.errors import Forbidden, NotAuthenticated, TooManyRequests
+from tipover.app.models import ApiToken, BrowserSession, LoginLink, User, utcnow
 
 ROLES = ("viewer", "operator", "editor", "admin")
 PERMISSIONS: dict[str, set[str]] = {

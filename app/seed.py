@@ -9,14 +9,14 @@ from importlib import resources
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app.analyses import service as analyses
-from app.models import System, User
-from app.parameter_sets import service as parameter_sets
-from app.security import create_login_link
-from app.systems import service as systems
-from app.systems.schemas import SystemIn
-from app.trajectories import service as trajectories
-from core.presets.make_examples import quintic
+from tipover.app.analyses import service as analyses
+from tipover.app.models import System, User
+from tipover.app.parameter_sets import service as parameter_sets
+from tipover.app.security import create_login_link
+from tipover.app.systems import service as systems
+from tipover.app.systems.schemas import SystemIn
+from tipover.app.trajectories import service as trajectories
+from tipover.core.presets.make_examples import quintic
 
 DEMO_T = (0.1, 0.2, 0.5, 1.0)
 
@@ -36,7 +36,7 @@ def seed_demo(db: Session, max_samples: int) -> list[int]:
     database already had systems)."""
     if db.scalar(select(func.count(System.id))):
         return []
-    presets = resources.files("core.presets")
+    presets = resources.files("tipover.core.presets")
     system_doc = json.loads(presets.joinpath("roberta_p80_on_lynx.json").read_text())
     params_doc = json.loads(presets.joinpath("roberta_reference_params.json").read_text())
     system = systems.create(

@@ -1,17 +1,17 @@
 """Array blobs: trajectories as ``.npz`` (no pickles), timelines as Parquet.
 
 A trajectory blob holds ``t`` (N,) s and ``q``, ``qd``, ``qdd`` (N, n) rad-based float64, as
-:func:`core.trajectory.read_trajectory` derived them; ``derived`` (unicode array, ``"qd"``,
+:func:`core.motion.readers.read_trajectory` derived them; ``derived`` (unicode array, ``"qd"``,
 ``"qdd"``: which were computed) and ``derivative_method`` (0-d unicode, empty: none), so the
 summary says how the derivatives were obtained; and only when the upload had them:
 
 - ``platform_kind``: 0-d unicode array, ``"pose"``, ``"twist"`` or ``"wheels"``, and
   ``platform_values``: (N, 3) or (N, 2) float64, the platform path as read (units and frames
-  of :mod:`core.platform_motion`);
+  of :mod:`core.motion.platform_path`);
 - ``payloads_json``: 0-d unicode array, a JSON list in the trajectory-file form of
-  :mod:`core.payload` (``[{"mass", "com", "inertia", "t_grasp", "t_release"}]``, kg, m in the
+  :mod:`core.model.payload` (``[{"mass", "com", "inertia", "t_grasp", "t_release"}]``, kg, m in the
   flange frame S_e, kg m^2, s; ``t_release`` null: held to the end), read back by
-  :func:`core.payload.payloads_from_json`.
+  :func:`core.model.payload.payloads_from_json`.
 
 Floats go through JSON as their shortest round-trip text, so the worker rebuilds exactly the
 trajectory the upload parsed.  Blobs written before these keys existed load as a standing
@@ -30,9 +30,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from core.payload import Payload, payloads_from_json
-from core.platform_motion import PlatformPath
-from core.trajectory import Trajectory, from_arrays
+from tipover.core.model.payload import Payload, payloads_from_json
+from tipover.core.motion.platform_path import PlatformPath
+from tipover.core.motion.readers import from_arrays
+from tipover.core.motion.trajectory import Trajectory
 
 
 def _payload_doc(p: Payload) -> dict[str, Any]:
@@ -98,7 +99,7 @@ def _payloads(z: Any, source: str) -> tuple[Payload, ...]:
 
 
 def timeline_to_parquet(columns: dict[str, np.ndarray]) -> bytes:
-    from core.timeline_io import timeline_table
+    from tipover.core.motion.writers import timeline_table
 
     sink = pa.BufferOutputStream()
     # no dictionary encoding (floats rarely repeat: it cost 10x the write time) and a fast codec

@@ -7,9 +7,9 @@ q uniform in +-pi, qd and qdd normal), times, best of ``--repeats`` with the cal
 so that every ratio comes from the same stretch of the run:
 
 - ``analyze``: the plain analysis (base wrench, MHS timeline, summary);
-- ``advise_speed``, ``advise_payload`` (closed forms, :mod:`core.advisor`);
-- ``criteria_timeline`` (Force-Angle and ZMP, :mod:`core.criteria`, given the base wrench);
-- uncertainty (:func:`core.uncertainty.propagate`: sigma of every edge moment, the band on
+- ``advise_speed``, ``advise_payload`` (closed forms, :mod:`core.advisor.speed`);
+- ``criteria_timeline`` (Force-Angle and ZMP, :mod:`core.stability.criteria`, given the base wrench);
+- uncertainty (:func:`core.stability.uncertainty.propagate`: sigma of every edge moment, the band on
   alpha_hat and the probabilities, given the analysis) for a file with 3 std values and for
   a full covariance of the 41 wrench parameters; and ``analyze`` of that file (analysis and
   band together).
@@ -32,13 +32,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from core.advisor import advise_payload, advise_speed  # noqa: E402
-from core.analysis import AnalysisOptions, analyze  # noqa: E402
-from core.criteria import criteria_timeline  # noqa: E402
-from core.parameters import load_parameters, parameters_from_dict  # noqa: E402
-from core.system import load_system  # noqa: E402
-from core.trajectory import from_arrays  # noqa: E402
-from core.uncertainty import propagate  # noqa: E402
+from tipover.core.advisor.payload import advise_payload  # noqa: E402
+from tipover.core.advisor.speed import advise_speed  # noqa: E402
+from tipover.core.analysis import AnalysisOptions, analyze  # noqa: E402
+from tipover.core.model.system import load_system  # noqa: E402
+from tipover.core.motion.readers import from_arrays  # noqa: E402
+from tipover.core.parameters.parameter_set import load_parameters, parameters_from_dict  # noqa: E402
+from tipover.core.stability.criteria import criteria_timeline  # noqa: E402
+from tipover.core.stability.uncertainty import propagate  # noqa: E402
 
 OPTIONS = AnalysisOptions(nominal=1.0)  # random samples: alpha at the first one may be < 0
 

@@ -37,6 +37,9 @@ CHROMIUM = "/usr/bin/chromium"
 PASSWORD = "bench bench bench"
 
 
+TIPOVER = [sys.executable, "-m", "tipover.app.cli"]
+
+
 def trajectory_csv(samples: int) -> bytes:
     """A smooth 6-joint motion at 1 kHz, positions only (the engine derives q̇, q̈; a 10^6
     sample file with all three would pass the 200 MB upload limit)."""
@@ -103,7 +106,7 @@ def main() -> None:
         env = os.environ | {"TIPOVER_DATA_DIR": data}
         log = open(Path(data) / "server.log", "wb")
         server = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", "serve", "--port", str(port)],
+            [*TIPOVER, "serve", "--port", str(port)],
             env=env,
             stdout=log,
             stderr=subprocess.STDOUT,
@@ -116,7 +119,7 @@ def main() -> None:
                 except httpx.HTTPError:
                     time.sleep(0.1)
             token = subprocess.run(
-                [sys.executable, "-m", "app.cli", "token", "create", "--role", "admin", "--name", "bench"],
+                [*TIPOVER, "token", "create", "--role", "admin", "--name", "bench"],
                 env=env,
                 check=True,
                 capture_output=True,

@@ -28,11 +28,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from core.analysis import analyze  # noqa: E402
-from core.parameters import load_parameters  # noqa: E402
-from core.system import load_system  # noqa: E402
-from core.trajectory import from_arrays  # noqa: E402
 from tests.core.conftest import pinocchio_twin  # noqa: E402
+from tipover.core.analysis import analyze  # noqa: E402
+from tipover.core.model.system import load_system  # noqa: E402
+from tipover.core.motion.readers import from_arrays  # noqa: E402
+from tipover.core.parameters.parameter_set import load_parameters  # noqa: E402
 
 
 def best_of(fn, repeats: int) -> float:

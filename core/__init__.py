@@ -9,13 +9,14 @@ Public API::
     result = analyze(system, params, traj)      # timeline arrays + summary dict
 """
 
-from core.analysis import AnalysisOptions, AnalysisResult, analyze
-from core.errors import InputError
-from core.parameters import ParameterSet, load_parameters, with_payload
-from core.payload import Payload, make_payload
-from core.platform_motion import PlatformPath
-from core.system import RobotSystem, load_system
-from core.trajectory import Trajectory, from_arrays, read_trajectory
+from tipover.core.analysis import AnalysisOptions, AnalysisResult, analyze
+from tipover.core.errors import InputError
+from tipover.core.model.payload import Payload, make_payload
+from tipover.core.model.system import RobotSystem, load_system
+from tipover.core.motion.platform_path import PlatformPath
+from tipover.core.motion.readers import from_arrays, read_trajectory
+from tipover.core.motion.trajectory import Trajectory
+from tipover.core.parameters.parameter_set import ParameterSet, load_parameters, with_payload
 
 __all__ = [
     "AnalysisOptions",

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import InputError
+from tipover.core.errors import InputError
 
 MAX_DEPTH = 200
 """Deepest nesting of arrays and objects accepted (the engine's documents nest under 10 deep)."""

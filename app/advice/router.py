@@ -6,21 +6,21 @@ from typing import Any
 
 import anyio
 
-from app.advice import service
-from app.advice.schemas import AdviceIn
-from app.gate import api_router
-from app.security import Adviser, DbDep
+from tipover.app.advice import service
+from tipover.app.advice.schemas import AdviceIn
+from tipover.app.gate import api_router
+from tipover.app.security import Adviser, DbDep
 
 router = api_router(prefix="/advice", tags=["advice"])
 
 
 def compute(inputs: service.Inputs, body: AdviceIn) -> dict[str, Any]:
     """The engine's advice on the stored revisions, loaded as the analysis worker loads them."""
-    from app.storage import trajectory_from_npz
-    from core.advice import advise
-    from core.advisor import Margin
-    from core.parameters import parameters_from_dict
-    from core.system import load_system
+    from tipover.app.storage import trajectory_from_npz
+    from tipover.core.advisor.advice import advise
+    from tipover.core.advisor.margins import Margin
+    from tipover.core.model.system import load_system
+    from tipover.core.parameters.parameter_set import parameters_from_dict
 
     system = load_system(inputs.system_document)
     params = parameters_from_dict(

@@ -6,7 +6,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from app.common import Id
+from tipover.app.common import Id
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 

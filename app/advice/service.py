@@ -7,8 +7,8 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from app import blobs
-from app.analyses.service import current_revisions
+from tipover.app import blobs
+from tipover.app.analyses.service import current_revisions
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,17 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
-from app.models import ParameterSetRevision, SystemRevision, Trajectory
-from app.storage import timeline_to_parquet, trajectory_from_npz
-from core import AnalysisOptions, Payload, analyze, make_payload
-from core.advise_cli import RETIME_GUARD
-from core.advisor import Margin, advise_payload, advise_speed
-from core.errors import InputError
-from core.parameters import ParameterSet, parameters_from_dict
-from core.system import RobotSystem, load_system
-from core.trajectory import Trajectory as EngineTrajectory
+from tipover.app.models import ParameterSetRevision, SystemRevision, Trajectory
+from tipover.app.storage import timeline_to_parquet, trajectory_from_npz
+from tipover.core import AnalysisOptions, Payload, analyze, make_payload
+from tipover.core.advisor.margins import Margin
+from tipover.core.advisor.payload import advise_payload
+from tipover.core.advisor.speed import advise_speed
+from tipover.core.cli.advise import RETIME_GUARD
+from tipover.core.errors import InputError
+from tipover.core.model.system import RobotSystem, load_system
+from tipover.core.motion.trajectory import Trajectory as EngineTrajectory
+from tipover.core.parameters.parameter_set import ParameterSet, parameters_from_dict
 
 
 @dataclass(frozen=True)
@@ -104,8 +106,8 @@ def advice(
     """The advisor's answer computed with the analysis (``summary["advice"]``, issue 13).
 
     ``speed``: the slowest safe time scale s (> 1: slower; t' = t0 + s (t - t0), qd/s,
-    qdd/s^2) and the retimed duration s T, s (:func:`core.advisor.advise_speed`); ``payload``:
-    the heaviest safe point payload at the flange, kg (:func:`core.advisor.advise_payload`);
+    qdd/s^2) and the retimed duration s T, s (:func:`core.advisor.speed.advise_speed`); ``payload``:
+    the heaviest safe point payload at the flange, kg (:func:`core.advisor.payload.advise_payload`);
     both for :data:`ADVICE_MARGIN`, with the trajectory's and the analysis's payloads.
     ``retimed``: the scale ``GET /analyses/{id}/retimed.csv`` plays (s (1 + 1e-9), so that
     rounding cannot tip the re-analysis) and its duration, or None when no speed is safe or

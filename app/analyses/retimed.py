@@ -3,8 +3,8 @@
 A flagged analysis stores the advisor's answer in ``summary["advice"]``
 (:func:`app.analyses.compute.advice`); its ``retimed.time_scale`` s plays the same path s times
 slower (SPEC §2 time scaling: t' = t0 + s (t - t0), qd' = qd/s, qdd' = qdd/s^2; a platform
-path and the trajectory's own payload schedule retimed alike, :func:`core.advisor.retime`).
-The file is :func:`core.advisor.write_trajectory`'s CSV, which uploads back as a trajectory.
+path and the trajectory's own payload schedule retimed alike, :func:`core.advisor.speed.retime`).
+The file is :func:`core.motion.writers.write_trajectory`'s CSV, which uploads back as a trajectory.
 Payloads given in the analysis's ``options`` are not in the file: give them again, with their
 times multiplied by s about t0.
 """
@@ -17,16 +17,16 @@ from pathlib import Path, PurePath
 import anyio
 from fastapi import Response
 
-from app import blobs
-from app.analyses import service
-from app.analyses.compute import system_of
-from app.common import Id
-from app.disposition import content_disposition
-from app.errors import Conflict
-from app.gate import api_router
-from app.models import SystemRevision, Trajectory
-from app.security import DbDep, Reader
-from app.storage import trajectory_from_npz
+from tipover.app import blobs
+from tipover.app.analyses import service
+from tipover.app.analyses.compute import system_of
+from tipover.app.common import Id
+from tipover.app.disposition import content_disposition
+from tipover.app.errors import Conflict
+from tipover.app.gate import api_router
+from tipover.app.models import SystemRevision, Trajectory
+from tipover.app.security import DbDep, Reader
+from tipover.app.storage import trajectory_from_npz
 
 router = api_router(prefix="/analyses", tags=["analyses"])
 
@@ -35,7 +35,8 @@ def retimed_csv(arrays: bytes, sysrev: SystemRevision, name: str, scale: float) 
     """The stored trajectory (npz ``arrays``) played ``scale`` times slower, as CSV bytes
     (``t, q1..qn, qd1..qdn, qdd1..qddn`` in s, rad, rad/s, rad/s^2, plus platform and payload
     columns)."""
-    from core.advisor import retime, write_trajectory
+    from tipover.core.advisor.speed import retime
+    from tipover.core.motion.writers import write_trajectory
 
     system = system_of(sysrev)
     traj = trajectory_from_npz(arrays, system.joint_names, name)

@@ -8,18 +8,18 @@ from fastapi import Query, Request, Response
 from fastapi.responses import StreamingResponse
 from sqlalchemy import case, func, select
 
-from app import blobs
-from app.analyses import service
-from app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
-from app.analyses.stream import csv_chunks, json_chunks
-from app.analyses.timeline import TimelineWindowOut, window
-from app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
-from app.disposition import content_disposition
-from app.errors import Conflict
-from app.gate import api_router
-from app.models import Analysis, AnalysisResult, Review, SystemRevision, Trajectory
-from app.security import DbDep, Reader, Reviewer, Runner
-from app.storage import timeline_from_parquet
+from tipover.app import blobs
+from tipover.app.analyses import service
+from tipover.app.analyses.schemas import AnalysisIn, AnalysisOut, ReviewIn, ReviewOut
+from tipover.app.analyses.stream import csv_chunks, json_chunks
+from tipover.app.analyses.timeline import TimelineWindowOut, window
+from tipover.app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
+from tipover.app.disposition import content_disposition
+from tipover.app.errors import Conflict
+from tipover.app.gate import api_router
+from tipover.app.models import Analysis, AnalysisResult, Review, SystemRevision, Trajectory
+from tipover.app.security import DbDep, Reader, Reviewer, Runner
+from tipover.app.storage import timeline_from_parquet
 
 router = api_router(prefix="/analyses", tags=["analyses"])
 FINISHED = ("done", "failed")
@@ -208,7 +208,7 @@ _SCENES = anyio.CapacityLimiter(1)
 async def get_scene(analysis_id: Id, request: Request, db: DbDep, _: Reader) -> Response:
     """The recorded 3D scene of a done analysis, for viser's bundled client
     (``/viser/?playbackPath=`` this URL); recorded now if no worker has done it yet."""
-    from app.analyses.scene import record
+    from tipover.app.analyses.scene import record
 
     row = await anyio.to_thread.run_sync(service.get, db, analysis_id)
     if row.status != "done":

@@ -14,10 +14,10 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app import blobs
-from app.analyses.compute import options_payloads, params_of, system_of
-from app.db import Database
-from app.models import (
+from tipover.app import blobs
+from tipover.app.analyses.compute import options_payloads, params_of, system_of
+from tipover.app.db import Database
+from tipover.app.models import (
     Analysis,
     AnalysisResult,
     AnalysisScene,
@@ -25,14 +25,14 @@ from app.models import (
     SystemRevision,
     Trajectory,
 )
-from app.storage import timeline_from_parquet, trajectory_from_npz
+from tipover.app.storage import timeline_from_parquet, trajectory_from_npz
 
 log = logging.getLogger("tipover.scene")
 
 
 def scene_input(db: Session, analysis: Analysis):  # type: ignore[no-untyped-def]
     """The viz package's SceneInput of a done analysis (exactly the inputs it was run on)."""
-    from app.viz.scene import SceneInput
+    from tipover.app.viz.scene import SceneInput
 
     traj = db.get(Trajectory, analysis.trajectory_id)
     sysrev = db.get(SystemRevision, analysis.system_revision_id)
@@ -61,7 +61,7 @@ def record(db: Database, analysis_id: int) -> bytes | None:
     analysis is not done."""
     import viser
 
-    from app.viz.recording import record_scene
+    from tipover.app.viz.recording import record_scene
 
     with db.session() as s:
         existing = s.get(AnalysisScene, analysis_id)

@@ -6,9 +6,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, WithJsonSchema, field_validator
 
-from app.common import Id, Out
-from core.errors import InputError
-from core.payload import make_payload
+from tipover.app.common import Id, Out
+from tipover.core.errors import InputError
+from tipover.core.model.payload import make_payload
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Row3 = Annotated[list[Finite], Field(min_length=3, max_length=3)]

@@ -7,13 +7,13 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from app import audit
-from app.common import fetch
-from app.errors import Conflict, Unprocessable
-from app.models import Analysis, ParameterSetRevision, Review, SystemRevision, Trajectory
-from app.parameter_sets import service as parameter_sets
-from app.systems import service as systems
-from app.trajectories import service as trajectories
+from tipover.app import audit
+from tipover.app.common import fetch
+from tipover.app.errors import Conflict, Unprocessable
+from tipover.app.models import Analysis, ParameterSetRevision, Review, SystemRevision, Trajectory
+from tipover.app.parameter_sets import service as parameter_sets
+from tipover.app.systems import service as systems
+from tipover.app.trajectories import service as trajectories
 
 log = logging.getLogger("tipover")
 
@@ -68,7 +68,7 @@ def dispatch(state: Any, analysis_ids: list[int]) -> None:
     A failed send is harmless: the row is queued and the re-delivery loop sends it again."""
     if state.settings.worker != "celery" or not analysis_ids:
         return
-    from app.worker.celery_app import enqueue
+    from tipover.app.worker.celery_app import enqueue
 
     for aid in analysis_ids:
         try:

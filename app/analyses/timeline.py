@@ -18,7 +18,7 @@ import numpy as np
 import pyarrow as pa
 from pydantic import BaseModel, Field
 
-from app.errors import Unprocessable
+from tipover.app.errors import Unprocessable
 
 
 class CriticalSegment(BaseModel):

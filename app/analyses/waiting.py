@@ -17,8 +17,8 @@ from collections import defaultdict
 import anyio
 from sqlalchemy import select
 
-from app.db import Database
-from app.models import Analysis
+from tipover.app.db import Database
+from tipover.app.models import Analysis
 
 TICK_S = 0.05
 FINISHED = ("done", "failed")

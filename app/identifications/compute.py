@@ -17,7 +17,7 @@ from typing import Any
 
 import anyio.to_process
 
-from core.errors import InputError
+from tipover.core.errors import InputError
 
 # Identifications are CPU-bound for seconds: at most this many worker processes at once.
 _RUNS = anyio.CapacityLimiter(2)
@@ -37,13 +37,13 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def _run(job: dict[str, Any]) -> dict[str, Any]:
     # imported here: only the worker process needs the identification engine (scipy etc.)
-    from core.identification.logs import read_log, read_offset
-    from core.identification.pipeline import IdentifyOptions, identify
-    from core.identification.processing import ProcessingOptions
-    from core.identification.report import report_dict, report_html
-    from core.identification.result import params_document
-    from core.parameters import parameters_from_dict
-    from core.system import load_system
+    from tipover.core.identification.logs import read_log, read_offset
+    from tipover.core.identification.pipeline import IdentifyOptions, identify
+    from tipover.core.identification.processing import ProcessingOptions
+    from tipover.core.identification.report import report_dict, report_html
+    from tipover.core.identification.result import params_document
+    from tipover.core.model.system import load_system
+    from tipover.core.parameters.parameter_set import parameters_from_dict
 
     t0 = time.perf_counter()
     system = load_system(job["system"])

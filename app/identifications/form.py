@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 from python_multipart.exceptions import FormParserError
 from python_multipart.multipart import Field, File, FormParser, parse_options_header
 
-from app.common import DB_INT_MAX
-from app.disposition import control_character
-from app.errors import Unprocessable
+from tipover.app.common import DB_INT_MAX
+from tipover.app.disposition import control_character
+from tipover.app.errors import Unprocessable
 
 MODELS = ("auto", "ext", "full")
 MAX_LOGS = 20

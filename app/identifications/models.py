@@ -8,7 +8,7 @@ from typing import Any
 from sqlalchemy import JSON, Float, ForeignKey, LargeBinary
 from sqlalchemy.orm import Mapped, mapped_column
 
-from app.models import ID, TS, Base, utcnow
+from tipover.app.models import ID, TS, Base, utcnow
 
 
 class Identification(Base):

@@ -11,17 +11,17 @@ import anyio
 from fastapi import Query, Request, Response
 from sqlalchemy import func, select
 
-from app.analyses import service as analyses
-from app.common import Id, LimitQ, OffsetQ, Page
-from app.disposition import content_disposition
-from app.gate import api_router
-from app.identifications import service
-from app.identifications.compute import identify_in_worker
-from app.identifications.form import FILE_FIELDS, MODELS, TEXT_FIELDS, parse_form
-from app.identifications.models import Identification
-from app.identifications.schemas import IdentificationDetail, IdentificationOut
-from app.models import ParameterSetRevision
-from app.security import Admin, DbDep, Reader
+from tipover.app.analyses import service as analyses
+from tipover.app.common import Id, LimitQ, OffsetQ, Page
+from tipover.app.disposition import content_disposition
+from tipover.app.gate import api_router
+from tipover.app.identifications import service
+from tipover.app.identifications.compute import identify_in_worker
+from tipover.app.identifications.form import FILE_FIELDS, MODELS, TEXT_FIELDS, parse_form
+from tipover.app.identifications.models import Identification
+from tipover.app.identifications.schemas import IdentificationDetail, IdentificationOut
+from tipover.app.models import ParameterSetRevision
+from tipover.app.security import Admin, DbDep, Reader
 
 log = logging.getLogger("tipover")
 router = api_router(prefix="/identifications", tags=["identifications"])

@@ -5,7 +5,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from app.common import Out
+from tipover.app.common import Out
 
 
 class IdentificationLog(BaseModel):

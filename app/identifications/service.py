@@ -9,15 +9,15 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app import audit
-from app.analyses import service as analyses
-from app.common import fetch
-from app.identifications.form import IdentificationForm
-from app.identifications.models import Identification
-from app.identifications.schemas import IdentificationDetail, IdentificationOut
-from app.models import ParameterSetRevision
-from app.parameter_sets import service as parameter_sets
-from app.systems import service as systems
+from tipover.app import audit
+from tipover.app.analyses import service as analyses
+from tipover.app.common import fetch
+from tipover.app.identifications.form import IdentificationForm
+from tipover.app.identifications.models import Identification
+from tipover.app.identifications.schemas import IdentificationDetail, IdentificationOut
+from tipover.app.models import ParameterSetRevision
+from tipover.app.parameter_sets import service as parameter_sets
+from tipover.app.systems import service as systems
 
 
 @dataclass(frozen=True)

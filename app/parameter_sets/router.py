@@ -3,20 +3,20 @@ from __future__ import annotations
 from fastapi import Request
 from sqlalchemy import func, select
 
-from app.analyses import service as analyses
-from app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
-from app.errors import NotFound
-from app.gate import api_router
-from app.models import ParameterSet, ParameterSetRevision
-from app.parameter_sets import service
-from app.parameter_sets.schemas import (
+from tipover.app.analyses import service as analyses
+from tipover.app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
+from tipover.app.errors import NotFound
+from tipover.app.gate import api_router
+from tipover.app.models import ParameterSet, ParameterSetRevision
+from tipover.app.parameter_sets import service
+from tipover.app.parameter_sets.schemas import (
     ParameterRevisionIn,
     ParameterRevisionOut,
     ParameterSetIn,
     ParameterSetOut,
 )
-from app.security import Admin, DbDep, Reader
-from app.systems.service import default_system_id
+from tipover.app.security import Admin, DbDep, Reader
+from tipover.app.systems.service import default_system_id
 
 router = api_router(prefix="/parameter-sets", tags=["parameter sets"])
 

@@ -5,8 +5,8 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from app.common import Id, Out
-from app.systems.schemas import RevisionOut
+from tipover.app.common import Id, Out
+from tipover.app.systems.schemas import RevisionOut
 
 
 class ParameterSetIn(BaseModel):

@@ -7,16 +7,16 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app import audit
-from app.common import fetch, json_sha256
-from app.errors import NotFound
-from app.models import ParameterSet, ParameterSetRevision
-from app.parameter_sets.schemas import ParameterRevisionOut, ParameterSetOut
-from app.systems.schemas import RevisionOut
-from app.systems.service import get as get_system
-from app.systems.service import latest_revision as latest_system_revision
-from core.parameters import parameters_from_dict
-from core.system import load_system
+from tipover.app import audit
+from tipover.app.common import fetch, json_sha256
+from tipover.app.errors import NotFound
+from tipover.app.models import ParameterSet, ParameterSetRevision
+from tipover.app.parameter_sets.schemas import ParameterRevisionOut, ParameterSetOut
+from tipover.app.systems.schemas import RevisionOut
+from tipover.app.systems.service import get as get_system
+from tipover.app.systems.service import latest_revision as latest_system_revision
+from tipover.core.model.system import load_system
+from tipover.core.parameters.parameter_set import parameters_from_dict
 
 
 def _validate(db: Session, system_id: int, document: dict[str, Any]):  # type: ignore[no-untyped-def]

@@ -8,10 +8,10 @@ from typing import Annotated, Literal
 from fastapi import Query
 from sqlalchemy import func, or_, select
 
-from app.common import Id, LimitQ, OffsetQ, Out, Page, SearchQ, sort_by
-from app.gate import api_router
-from app.models import Analysis, Review, Trajectory, User
-from app.security import DbDep, Reader
+from tipover.app.common import Id, LimitQ, OffsetQ, Out, Page, SearchQ, sort_by
+from tipover.app.gate import api_router
+from tipover.app.models import Analysis, Review, Trajectory, User
+from tipover.app.security import DbDep, Reader
 
 router = api_router(prefix="/reviews", tags=["reviews"])
 

@@ -2,13 +2,13 @@ from __future__ import annotations
 
 from sqlalchemy import func, select
 
-from app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
-from app.errors import NotFound
-from app.gate import api_router
-from app.models import System, SystemRevision
-from app.security import Admin, DbDep, Reader
-from app.systems import service
-from app.systems.schemas import SystemIn, SystemOut, SystemRevisionOut
+from tipover.app.common import Id, LimitQ, OffsetQ, Page, Revision, fetch
+from tipover.app.errors import NotFound
+from tipover.app.gate import api_router
+from tipover.app.models import System, SystemRevision
+from tipover.app.security import Admin, DbDep, Reader
+from tipover.app.systems import service
+from tipover.app.systems.schemas import SystemIn, SystemOut, SystemRevisionOut
 
 router = api_router(prefix="/systems", tags=["systems"])
 

@@ -5,7 +5,7 @@ from typing import Any
 
 from pydantic import BaseModel, Field
 
-from app.common import Out
+from tipover.app.common import Out
 
 
 class SystemIn(BaseModel):

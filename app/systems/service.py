@@ -5,12 +5,12 @@ from __future__ import annotations
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app import audit
-from app.common import fetch, json_sha256
-from app.errors import NotFound
-from app.models import System, SystemRevision
-from app.systems.schemas import RevisionOut, SystemIn, SystemOut, SystemRevisionOut
-from core.system import load_system
+from tipover.app import audit
+from tipover.app.common import fetch, json_sha256
+from tipover.app.errors import NotFound
+from tipover.app.models import System, SystemRevision
+from tipover.app.systems.schemas import RevisionOut, SystemIn, SystemOut, SystemRevisionOut
+from tipover.core.model.system import load_system
 
 
 def latest_revision(db: Session, system_id: int) -> SystemRevision:

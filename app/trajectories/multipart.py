@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from python_multipart.exceptions import MultipartParseError
 from python_multipart.multipart import MultipartParser, parse_options_header
 
-from app.errors import Unprocessable
+from tipover.app.errors import Unprocessable
 
 
 @dataclass

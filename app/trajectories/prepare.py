@@ -19,11 +19,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from app.blobs import Staged, stage_at
-from app.storage import trajectory_to_npz
-from core.errors import InputError
-from core.platform_motion import platform_motion
-from core.trajectory import read_trajectory
+from tipover.app.blobs import Staged, stage_at
+from tipover.app.storage import trajectory_to_npz
+from tipover.core.errors import InputError
+from tipover.core.mechanics.platform_motion import platform_motion
+from tipover.core.motion.readers import read_trajectory
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,7 @@ def prepare(
     as sorted-key JSON); raise the engine's :class:`InputError` (row, column) when it is
     refused.  A platform path is checked against the system's drive (eq. 2.46), so a path the
     platform cannot drive is refused at once, not at analysis."""
-    from app.analyses.compute import system_from_json
+    from tipover.app.analyses.compute import system_from_json
 
     robot = system_from_json(*system)
     traj = read_trajectory(

@@ -7,17 +7,17 @@ from fastapi import Header, Query, Request, Response
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from app import blobs
-from app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
-from app.disposition import content_disposition
-from app.errors import Unprocessable
-from app.gate import api_router
-from app.models import Trajectory
-from app.security import DbDep, Principal, Reader, Runner
-from app.systems.service import default_system_id
-from app.trajectories import service
-from app.trajectories.multipart import parse_multipart
-from app.trajectories.schemas import TrajectoryOut
+from tipover.app import blobs
+from tipover.app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
+from tipover.app.disposition import content_disposition
+from tipover.app.errors import Unprocessable
+from tipover.app.gate import api_router
+from tipover.app.models import Trajectory
+from tipover.app.security import DbDep, Principal, Reader, Runner
+from tipover.app.systems.service import default_system_id
+from tipover.app.trajectories import service
+from tipover.app.trajectories.multipart import parse_multipart
+from tipover.app.trajectories.schemas import TrajectoryOut
 
 router = api_router(prefix="/trajectories", tags=["trajectories"])
 

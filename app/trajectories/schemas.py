@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from app.common import Out
+from tipover.app.common import Out
 
 
 class TrajectoryOut(Out):

@@ -15,13 +15,13 @@ from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app import audit, blobs
-from app.common import fetch
-from app.disposition import control_character
-from app.errors import Conflict, Unprocessable
-from app.models import Trajectory
-from app.systems.service import latest_revision
-from app.trajectories.prepare import UploadProcesses, prepare
+from tipover.app import audit, blobs
+from tipover.app.common import fetch
+from tipover.app.disposition import control_character
+from tipover.app.errors import Conflict, Unprocessable
+from tipover.app.models import Trajectory
+from tipover.app.systems.service import latest_revision
+from tipover.app.trajectories.prepare import UploadProcesses, prepare
 
 MAX_NAME = 300
 """Characters of a trajectory's name (the column's size)."""

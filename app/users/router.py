@@ -10,12 +10,12 @@ from fastapi.responses import RedirectResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
-from app import audit
-from app.common import Id, Out
-from app.errors import TOO_MANY_LOGINS, Conflict, Forbidden, NotAuthenticated, NotFound, Unprocessable
-from app.gate import api_router
-from app.models import ApiToken, BrowserSession, User, utcnow
-from app.security import (
+from tipover.app import audit
+from tipover.app.common import Id, Out
+from tipover.app.errors import TOO_MANY_LOGINS, Conflict, Forbidden, NotAuthenticated, NotFound, Unprocessable
+from tipover.app.gate import api_router
+from tipover.app.models import ApiToken, BrowserSession, User, utcnow
+from tipover.app.security import (
     SESSION_COOKIE,
     Admin,
     DbDep,

@@ -7,8 +7,8 @@
 See docs/viz.md.
 """
 
-from app.viz.live import LiveScene, start_live
-from app.viz.recording import record_scene
-from app.viz.scene import SceneInput, build_static, update_frame
+from tipover.app.viz.live import LiveScene, start_live
+from tipover.app.viz.recording import record_scene
+from tipover.app.viz.scene import SceneInput, build_static, update_frame
 
 __all__ = ["LiveScene", "SceneInput", "build_static", "record_scene", "start_live", "update_frame"]

@@ -23,8 +23,8 @@ import numpy as np
 import viser
 from viser import _messages
 
-from app.viz.relay import UnixEndpoint, open_unix, sealed_server
-from app.viz.scene import SceneHandles, SceneInput, build_static, update_frame
+from tipover.app.viz.relay import UnixEndpoint, open_unix, sealed_server
+from tipover.app.viz.scene import SceneHandles, SceneInput, build_static, update_frame
 
 log = logging.getLogger(__name__)
 

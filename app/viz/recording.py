@@ -21,8 +21,8 @@ import threading
 import numpy as np
 import viser
 
-from app.viz.relay import sealed_server
-from app.viz.scene import SceneInput, build_static, camera_framing, update_frame
+from tipover.app.viz.relay import sealed_server
+from tipover.app.viz.scene import SceneInput, build_static, camera_framing, update_frame
 
 _lock = threading.Lock()
 _server: viser.ViserServer | None = None

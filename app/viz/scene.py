@@ -11,12 +11,12 @@ Scene tree (names carry the frame the node's pose is expressed in):
 - ``/polygon`` pose T_w_b; children ``/polygon/e1 .. /polygon/em`` (one line segment per
   support-polygon edge, edge i from point i to point i+1, on the floor) with labels;
 - ``/arm`` pose T_w_0; ``/arm/link_0`` = S_0, ``/arm/link_1 .. /arm/link_n`` pose T_0_i
-  (:func:`core.kinematics.forward_kinematics`), ``/arm/flange`` pose T_0_e with axes and
+  (:func:`core.mechanics.kinematics.forward_kinematics`), ``/arm/flange`` pose T_0_e with axes and
   ``/arm/flange/payload_j`` boxes while held.  Each ``/arm/link_k`` carries the bones from
   its origin to the origin of S_{k+1} (constant in S_k for MDH: RotX TransX first, then
   RotZ TransZ) and, for k >= 1, the joint housing along z_k;
 - ``/com`` the whole-system static COM projected on the floor (W), ``/com_drop`` the line
-  from the COM itself down to it; ``/zmp`` the ZMP on the floor (W, :func:`core.criteria.zmp_b`);
+  from the COM itself down to it; ``/zmp`` the ZMP on the floor (W, :func:`core.stability.criteria.zmp_b`);
 - ``/polygon/e<i>/label`` "e<i> <margin> mm" (M_i / total weight at the frame's sample) and
   ``/polygon/e<i>/key`` a dot in the edge's palette colour (:data:`EDGE_PALETTE`, the
   dashboard's plots and shading use the same list); ``/time`` the sample's time in ms;
@@ -43,15 +43,15 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from core.criteria import net_wrench_b, zmp_b
-from core.frames import homogeneous, rot_z
-from core.kinematics import forward_kinematics, link_offset
-from core.parameters import ParameterSet
-from core.system import RobotSystem
+from tipover.core.frames import homogeneous, rot_z
+from tipover.core.mechanics.kinematics import forward_kinematics, link_offset
+from tipover.core.model.system import RobotSystem
+from tipover.core.parameters.parameter_set import ParameterSet
+from tipover.core.stability.criteria import net_wrench_b, zmp_b
 
 PayloadSpec = tuple[float, Sequence[float], float, float]
 """(mass kg, COM in S_e (3,) m, t_grasp s, t_release s): held for t_grasp <= t < t_release
-(``math.inf``: to the end), as :class:`core.payload.Payload`."""
+(``math.inf``: to the end), as :class:`core.model.payload.Payload`."""
 
 GREEN, AMBER, RED = (22, 163, 74), (245, 158, 11), (220, 38, 38)
 LEVEL_COLORS = (GREEN, AMBER, RED)
@@ -190,7 +190,7 @@ class SceneInput:
     @cached_property
     def zmp_b(self) -> np.ndarray | None:
         """(N, 2) m: ZMP (x, y) in S_b on the floor (NaN without ground force), from the
-        engine's ``zmp_x_b, zmp_y_b`` columns when present, else :func:`core.criteria.zmp_b`
+        engine's ``zmp_x_b, zmp_y_b`` columns when present, else :func:`core.stability.criteria.zmp_b`
         of the net wrench of a standing platform (arm load from the ``fx..mz`` columns plus
         the lower bodies' weights); None for a moving platform without those columns (the
         lower bodies' inertial forces are not in the timeline)."""

@@ -27,10 +27,10 @@ from starlette.concurrency import run_in_threadpool
 from websockets.asyncio.client import ClientConnection, unix_connect
 from websockets.exceptions import ConnectionClosed
 
-from app.errors import BadRequest, Forbidden, NotAuthenticated
-from app.security import Reader, authenticate
-from app.viz.live import LiveScene
-from app.web import viser_client
+from tipover.app.errors import BadRequest, Forbidden, NotAuthenticated
+from tipover.app.security import Reader, authenticate
+from tipover.app.viz.live import LiveScene
+from tipover.app.web import viser_client
 
 REFUSED = 4403
 LOGGED_OUT = 4401

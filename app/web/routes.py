@@ -15,9 +15,9 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.datastructures import QueryParams
 
-from app.errors import BadRequest
-from app.security import Reader
-from app.web import viser_client
+from tipover.app.errors import BadRequest
+from tipover.app.security import Reader
+from tipover.app.web import viser_client
 
 REPO_STATIC = Path(__file__).resolve().parents[2] / "static"  # a checkout (editable install)
 PAGES = (

@@ -17,8 +17,8 @@ from functools import lru_cache
 
 from celery import Celery
 
-from app.config import Settings
-from app.db import Database
+from tipover.app.config import Settings
+from tipover.app.db import Database
 
 settings = Settings()
 QUEUE = "tipover-analyses"
@@ -44,7 +44,7 @@ def _db() -> Database:
 
 @celery.task(name="tipover.run_analysis")
 def run_analysis_task(analysis_id: int) -> str:
-    from app.worker.jobs import claim, run_analysis
+    from tipover.app.worker.jobs import claim, run_analysis
 
     s = Settings()
     db = _db()
@@ -67,7 +67,7 @@ def run_analysis_task(analysis_id: int) -> str:
 def _record_scene(db: Database, analysis_id: int) -> None:
     """The 3D scene right after the analysis (a Celery worker has no idle loop to do it in);
     a failure is logged and left to the on-demand path of the page."""
-    from app.analyses.scene import record
+    from tipover.app.analyses.scene import record
 
     try:
         record(db, analysis_id)

@@ -17,9 +17,9 @@ import threading
 import time
 from multiprocessing.synchronize import Event
 
-from app.config import Settings
-from app.db import Database
-from app.worker.jobs import claim_next, run_analysis
+from tipover.app.config import Settings
+from tipover.app.db import Database
+from tipover.app.worker.jobs import claim_next, run_analysis
 
 log = logging.getLogger("tipover.worker")
 POLL_S = 0.1
@@ -83,7 +83,7 @@ def _exit_on_timeout() -> None:
 def _record_one_scene(db: Database, failed: set[int]) -> None:
     """Record one pending scene; one that failed is not tried again by this process (the
     page asks for it on demand and shows the error)."""
-    from app.analyses.scene import next_without_scene, record
+    from tipover.app.analyses.scene import next_without_scene, record
 
     aid = next_without_scene(db, exclude=failed)
     if aid is None:
@@ -121,8 +121,8 @@ def _child(settings: Settings, name: str, stop: Event, parent_pid: int) -> None:
     _exit_with_parent()
     import numba
 
-    from core.analysis import warm_up
-    from core.system import load_system
+    from tipover.core.analysis import warm_up
+    from tipover.core.model.system import load_system
 
     # parallelism comes from the worker processes (one per core by default); kernel threads
     # on top of them would only oversubscribe the cores

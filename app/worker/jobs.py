@@ -20,10 +20,17 @@ from typing import Any
 
 from sqlalchemy import or_, select, update
 
-from app import blobs
-from app.db import Database
-from app.errors import StorageError
-from app.models import Analysis, AnalysisResult, ParameterSetRevision, SystemRevision, Trajectory, utcnow
+from tipover.app import blobs
+from tipover.app.db import Database
+from tipover.app.errors import StorageError
+from tipover.app.models import (
+    Analysis,
+    AnalysisResult,
+    ParameterSetRevision,
+    SystemRevision,
+    Trajectory,
+    utcnow,
+)
 
 log = logging.getLogger("tipover.worker")
 
@@ -177,7 +184,7 @@ def run_analysis(
 ) -> str:
     """Compute a claimed analysis and store the outcome; returns the final status (``lost``
     when the job is no longer ours: its lease went to another worker, or it timed out)."""
-    from app.analyses.compute import compute
+    from tipover.app.analyses.compute import compute
 
     with db.session() as s:
         a = s.get(Analysis, analysis_id)

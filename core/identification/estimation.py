@@ -18,13 +18,13 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.optimize import lsq_linear
 
-from core.dynamics import base_wrench, regressor_std
-from core.errors import InputError
-from core.grouping import Grouping
-from core.identification.models import ParameterModel
-from core.identification.processing import ProcessedLog
-from core.identification.sensor import SensorSpec
-from core.system import RobotSystem
+from tipover.core.errors import InputError
+from tipover.core.identification.models import ParameterModel
+from tipover.core.identification.processing import ProcessedLog
+from tipover.core.identification.sensor import SensorSpec
+from tipover.core.mechanics.dynamics import base_wrench, regressor_std
+from tipover.core.model.system import RobotSystem
+from tipover.core.parameters.grouping import Grouping
 
 CHUNK = 2048
 """Samples per regressor chunk (2048 x 6 x 60 doubles for the standard regressor)."""

@@ -17,18 +17,18 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from core.errors import InputError
-from core.identification.sensor import WRENCH_COLUMNS
+from tipover.core.errors import InputError
+from tipover.core.identification.sensor import WRENCH_COLUMNS
 
 # the trajectory reader's CSV machinery, so both kinds of file fail with the same messages
-from core.trajectory import (
+from tipover.core.motion.csv_reader import (
     _csv_header,
     _diagnose_csv,
-    _map_file,
     _no_rows_error,
     _parse_numbers,
     _record_line,
 )
+from tipover.core.motion.readers import _map_file
 
 MIN_OFFSET_SAMPLES = 10
 """Fewest samples of an offset recording (its mean and spread are estimated from them)."""

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.errors import InputError
-from core.grouping import Grouping
-from core.parameters import ParameterSet
+from tipover.core.errors import InputError
+from tipover.core.parameters.grouping import Grouping
+from tipover.core.parameters.parameter_set import ParameterSet
 
 EXT_NAMES = ("Jd1", "Jd2", "JxzR1", "JyzR1", "msxR1", "msR", "mR")
 _EXT_COLUMNS = {

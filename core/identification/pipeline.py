@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
-from core.identification.estimation import CHI2_WARN, Estimate, estimate, simulate_s
-from core.identification.logs import ForceLog
-from core.identification.models import ParameterModel, make_model
-from core.identification.processing import ProcessedLog, ProcessingOptions, offset_mean, process_log
-from core.identification.sensor import WRENCH_COLUMNS, SensorSpec
-from core.parameters import ParameterSet
-from core.system import RobotSystem
+from tipover.core.identification.estimation import CHI2_WARN, Estimate, estimate, simulate_s
+from tipover.core.identification.logs import ForceLog
+from tipover.core.identification.models import ParameterModel, make_model
+from tipover.core.identification.processing import ProcessedLog, ProcessingOptions, offset_mean, process_log
+from tipover.core.identification.sensor import WRENCH_COLUMNS, SensorSpec
+from tipover.core.model.system import RobotSystem
+from tipover.core.parameters.parameter_set import ParameterSet
 
 COND_WARN = 1e4
 """Column-scaled condition number above which the excitation is called poor."""

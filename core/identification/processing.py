@@ -27,10 +27,10 @@ from typing import Any
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from core.errors import InputError
-from core.identification.logs import ForceLog
-from core.identification.sensor import SATURATION_FRACTION, WRENCH_COLUMNS, SensorSpec
-from core.trajectory import differentiate
+from tipover.core.errors import InputError
+from tipover.core.identification.logs import ForceLog
+from tipover.core.identification.sensor import SATURATION_FRACTION, WRENCH_COLUMNS, SensorSpec
+from tipover.core.motion.differentiation import differentiate
 
 CUTOFF_DIVISOR = 40.0
 """Default cut-off = fs / 40 (12.5 Hz at 500 Hz): well above the few-hertz band of an

@@ -11,10 +11,10 @@ from __future__ import annotations
 from html import escape
 from typing import Any
 
-from core.identification.pipeline import IdentificationResult, LogResult
-from core.identification.result import provenance
-from core.identification.sensor import WRENCH_COLUMNS
-from core.identification.svg import line_plot
+from tipover.core.identification.pipeline import IdentificationResult, LogResult
+from tipover.core.identification.result import provenance
+from tipover.core.identification.sensor import WRENCH_COLUMNS
+from tipover.core.identification.svg import line_plot
 
 UNITS = ("N", "N", "N", "N m", "N m", "N m")
 PLOT_SECONDS = 20.0

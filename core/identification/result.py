@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from core.identification.pipeline import IdentificationResult
-from core.identification.sensor import WRENCH_COLUMNS
+from tipover.core.identification.pipeline import IdentificationResult
+from tipover.core.identification.sensor import WRENCH_COLUMNS
 
 TOOL = "tipover-review"
 

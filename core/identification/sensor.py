@@ -14,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import InputError
-from core.frames import rot_x, wrench_transform
+from tipover.core.errors import InputError
+from tipover.core.frames import rot_x, wrench_transform
 
 WRENCH_COLUMNS = ("fx", "fy", "fz", "mx", "my", "mz")
 """Sensor reading columns: force N, moment N m, in S_s about its origin."""

@@ -1,6 +1,6 @@
 """Synthetic force-torque logs from a known parameter set: for tests and for trying the tool.
 
-A Fourier excitation (thesis ch. 4 form, :mod:`core.programs`) is sampled at the log rate,
+A Fourier excitation (thesis ch. 4 form, :mod:`core.mechanics.programs`) is sampled at the log rate,
 the base wrench simulated with the true standard parameters, moved to S_s (4.2), turned into
 a raw reading ``f_raw_s = offset_s - X_s_0 f_base_0`` (the sensor carries the arm: 4.1) and
 white noise added.  Joint positions carry encoder quantisation.
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from core.dynamics import base_wrench
-from core.identification.sensor import WRENCH_COLUMNS, SensorSpec
-from core.programs import sample_program
-from core.system import RobotSystem
+from tipover.core.identification.sensor import WRENCH_COLUMNS, SensorSpec
+from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.programs import sample_program
+from tipover.core.model.system import RobotSystem
 
 THESIS_NOISE = (12.379, 14.198, 10.349, 11.682, 9.464, 1.960)
 """N, N, N, N m, N m, N m: thesis Table 4.3, RMSE_fin."""

@@ -17,11 +17,11 @@ import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import create_engine, text
 
-from app.config import Settings
-from app.db import Database, upgrade
-from app.main import create_app
-from app.models import Base, User
-from app.security import create_token
+from tipover.app.config import Settings
+from tipover.app.db import Database, upgrade
+from tipover.app.main import create_app
+from tipover.app.models import Base, User
+from tipover.app.security import create_token
 
 PG_ADMIN_URL = os.environ.get("TIPOVER_TEST_PG", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres")
 REDIS_URL = os.environ.get("TIPOVER_TEST_REDIS", "redis://127.0.0.1:6379/15")
@@ -111,7 +111,7 @@ def service(settings) -> Iterator[Service]:  # type: ignore[no-untyped-def]
 @pytest.fixture
 def demo(service) -> Service:  # type: ignore[no-untyped-def]
     """The service with the demo system, reference parameters and §5.4 trajectories queued."""
-    from app.seed import seed_demo
+    from tipover.app.seed import seed_demo
 
     with service.db.session() as s:
         seed_demo(s, service.settings.max_samples)
@@ -120,6 +120,6 @@ def demo(service) -> Service:  # type: ignore[no-untyped-def]
 
 def run_worker(service: Service, jobs: int) -> int:
     """Run queued analyses in this process (the same code the worker processes run)."""
-    from app.worker.embedded import worker_loop
+    from tipover.app.worker.embedded import worker_loop
 
     return worker_loop(service.settings, "pytest", max_jobs=jobs)

@@ -17,9 +17,18 @@ import fastapi.routing
 import pytest
 from sqlalchemy import func, select, update
 
-from app.models import Analysis, ApiToken, BrowserSession, ParameterSet, System, Trajectory, User, utcnow
-from app.security import CSRF_HEADER, PERMISSIONS, SESSION_COOKIE, create_login_link, create_token
-from app.web.routes import PAGES
+from tipover.app.models import (
+    Analysis,
+    ApiToken,
+    BrowserSession,
+    ParameterSet,
+    System,
+    Trajectory,
+    User,
+    utcnow,
+)
+from tipover.app.security import CSRF_HEADER, PERMISSIONS, SESSION_COOKIE, create_login_link, create_token
+from tipover.app.web.routes import PAGES
 
 from .conftest import ROLES, Service, run_worker
 from .test_identification_api import identification_request, post_identification
@@ -437,8 +446,8 @@ def test_token_last_use_is_recorded_at_most_every_few_minutes(service):
 
     from sqlalchemy import update
 
-    from app.models import ApiToken, utcnow
-    from app.security import TOUCH_EVERY
+    from tipover.app.models import ApiToken, utcnow
+    from tipover.app.security import TOUCH_EVERY
 
     c, h = service.client, service.as_("viewer")
     assert c.get("/api/v1/me", headers=h).status_code == 200

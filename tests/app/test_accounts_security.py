@@ -29,11 +29,11 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, inspect, update
 from sqlalchemy import select as sql_select
 
-from app.config import Settings
-from app.db import Database, downgrade, upgrade
-from app.main import create_app
-from app.models import ApiToken, BrowserSession, LoginLink, User, utcnow
-from app.security import CSRF_HEADER, SESSION_COOKIE, create_login_link, hash_password
+from tipover.app.config import Settings
+from tipover.app.db import Database, downgrade, upgrade
+from tipover.app.main import create_app
+from tipover.app.models import ApiToken, BrowserSession, LoginLink, User, utcnow
+from tipover.app.security import CSRF_HEADER, SESSION_COOKIE, create_login_link, hash_password
 
 from .conftest import Service
 
@@ -321,7 +321,7 @@ def cli_env(tmp_path) -> dict[str, str]:  # type: ignore[no-untyped-def]
 
 def tipover(env: dict[str, str], *args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args],
+        [sys.executable, "-m", "tipover.app.cli", *args],
         env=env,
         cwd=ROOT,
         input=stdin,
@@ -382,7 +382,7 @@ def test_user_password_asks_twice_on_a_terminal(cli_env, second, code):
     assert tipover(cli_env, "user", "create", "erin", "--role", "viewer").returncode == 0
     master, slave = os.openpty()
     p = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "user", "password", "erin"],
+        [sys.executable, "-m", "tipover.app.cli", "user", "password", "erin"],
         env=cli_env,
         cwd=ROOT,
         stdin=slave,
@@ -432,7 +432,7 @@ def test_token_create_expires_days(cli_env):
 
 
 def test_serve_names_the_login_link_command_on_later_starts(cli_env):
-    from app.seed import ensure_admin
+    from tipover.app.seed import ensure_admin
 
     settings = Settings(data_dir=Path(cli_env["TIPOVER_DATA_DIR"]))
     db = Database(settings)
@@ -444,7 +444,7 @@ def test_serve_names_the_login_link_command_on_later_starts(cli_env):
         port = sock.getsockname()[1]
     env = cli_env | {"TIPOVER_WORKERS": "0", "TIPOVER_UPLOAD_PROCESSES": "0", "TIPOVER_LIVE_VIEWER": "0"}
     p = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "serve", "--no-demo", "--port", str(port)],
+        [sys.executable, "-m", "tipover.app.cli", "serve", "--no-demo", "--port", str(port)],
         env=env,
         cwd=ROOT,
         stdout=subprocess.PIPE,

@@ -7,13 +7,13 @@ import json
 
 import pytest
 
-from app.advice.router import router
-from app.models import ParameterSetRevision, SystemRevision
-from core.advice import advise
-from core.advisor import Margin
-from core.parameters import load_parameters, parameters_from_dict
-from core.system import load_system
-from core.trajectory import read_trajectory
+from tipover.app.advice.router import router
+from tipover.app.models import ParameterSetRevision, SystemRevision
+from tipover.core.advisor.advice import advise
+from tipover.core.advisor.margins import Margin
+from tipover.core.model.system import load_system
+from tipover.core.motion.readers import read_trajectory
+from tipover.core.parameters.parameter_set import load_parameters, parameters_from_dict
 
 from .test_api import csv_bytes
 
@@ -55,8 +55,8 @@ def engine_advice(svc, ps_revision_id: int, margin: Margin, com) -> dict:  # typ
 
 @pytest.mark.parametrize("spreads", [False, True])
 def test_advice_equals_the_engine_on_the_same_inputs(advice, spreads):
-    from app.parameter_sets import service as parameter_sets
-    from app.systems import service as systems
+    from tipover.app.parameter_sets import service as parameter_sets
+    from tipover.app.systems import service as systems
 
     body = {
         "trajectory_id": upload(advice),

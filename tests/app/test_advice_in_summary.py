@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.disposition import content_disposition
-from core.trajectory import read_trajectory
+from tipover.app.disposition import content_disposition
+from tipover.core.motion.readers import read_trajectory
 
 from .conftest import run_worker
 

@@ -9,7 +9,7 @@ import threading
 import numpy as np
 import pyarrow.csv as pc
 
-from core.presets.make_examples import quintic
+from tipover.core.presets.make_examples import quintic
 
 from .conftest import run_worker
 
@@ -182,8 +182,8 @@ def test_bad_requests_are_4xx_problem_json(demo):
 def test_body_limit(tmp_path, request):
     from fastapi.testclient import TestClient
 
-    from app.db import upgrade
-    from app.main import create_app
+    from tipover.app.db import upgrade
+    from tipover.app.main import create_app
 
     from .conftest import make_settings
 
@@ -197,9 +197,9 @@ def test_body_limit(tmp_path, request):
 def test_unmigrated_database_is_refused_with_the_fix(tmp_path):
     import pytest
 
-    from app.config import Settings
-    from app.errors import NotMigratedError
-    from app.main import create_app
+    from tipover.app.config import Settings
+    from tipover.app.errors import NotMigratedError
+    from tipover.app.main import create_app
 
     with pytest.raises(NotMigratedError, match="tipover db upgrade"):
         create_app(Settings(data_dir=tmp_path))
@@ -208,7 +208,7 @@ def test_unmigrated_database_is_refused_with_the_fix(tmp_path):
 def test_migrations_down_and_up(settings):
     from sqlalchemy import inspect
 
-    from app.db import Database, downgrade, upgrade
+    from tipover.app.db import Database, downgrade, upgrade
 
     downgrade(settings, "base")
     db = Database(settings)
@@ -232,7 +232,7 @@ def test_migration_0005_moves_blobs_out_and_back_without_losing_a_byte(demo):
     (files beside SQLite, the blobs table in PostgreSQL) and back through its downgrade."""
     from sqlalchemy import inspect, text
 
-    from app.db import downgrade, upgrade
+    from tipover.app.db import downgrade, upgrade
 
     ed = demo.as_("editor")
     data = csv_bytes()
@@ -298,9 +298,9 @@ def test_the_dashboard_files_may_live_elsewhere(tmp_path, request):
     copies static/ with its node_modules and points this setting at it)."""
     from fastapi.testclient import TestClient
 
-    from app.db import upgrade
-    from app.main import create_app
-    from app.web.routes import missing_assets
+    from tipover.app.db import upgrade
+    from tipover.app.main import create_app
+    from tipover.app.web.routes import missing_assets
 
     from .conftest import make_settings
 

@@ -9,9 +9,9 @@ import hashlib
 import pytest
 from sqlalchemy import func, select
 
-from app import blobs
-from app.errors import StorageError
-from app.models import Blob
+from tipover.app import blobs
+from tipover.app.errors import StorageError
+from tipover.app.models import Blob
 
 from .conftest import run_worker
 from .test_api import API, csv_bytes
@@ -52,7 +52,7 @@ def test_staged_bytes_of_a_failed_transaction_are_no_row_and_are_reused(service)
 @pytest.mark.parametrize("db_kind", ["sqlite"])  # PostgreSQL keeps the bytes in the row
 def test_a_lost_or_damaged_blob_file_is_an_error_not_wrong_bytes(service):
     ed = service.as_("admin")
-    from app.seed import seed_demo
+    from tipover.app.seed import seed_demo
 
     with service.db.session() as s:
         seed_demo(s, service.settings.max_samples)
@@ -73,7 +73,7 @@ def test_a_lost_or_damaged_blob_file_is_an_error_not_wrong_bytes(service):
     r = served.get(f"{API}/trajectories/{traj['id']}/original", headers=ed)
     assert r.status_code == 500 and r.json()["title"] == "Internal error"  # logged, no internals
     with service.db.session() as s:  # its arrays lost too: an analysis fails and says why
-        from app.models import Trajectory
+        from tipover.app.models import Trajectory
 
         arrays_key = s.get(Trajectory, traj["id"]).arrays_key
     (service.settings.data_dir / "blobs" / arrays_key[:2] / arrays_key).unlink()

@@ -19,8 +19,8 @@ import redis
 from celery import Celery
 from sqlalchemy import create_engine, insert, select
 
-from app.config import Settings
-from app.models import Analysis
+from tipover.app.config import Settings
+from tipover.app.models import Analysis
 
 from .conftest import REDIS_URL, _unavailable, make_settings
 from .test_crash_recovery import (
@@ -114,7 +114,7 @@ def test_killed_celery_workers_finish_every_analysis_once(tmp_path, request, red
         ids = submit(base, auth, N_ANALYSES)  # a backlog for the worker started next
         send_again(redis_url, ids)
         ids.append(unsent_analysis(settings, like=ids[0]))
-        first = procs.start("worker-1", ["app.cli", "worker", "--concurrency", "2"], env)
+        first = procs.start("worker-1", ["tipover.app.cli", "worker", "--concurrency", "2"], env)
 
         def pool() -> list[int]:
             return [k for k in children(first.pid) if alive(k)]
@@ -142,6 +142,6 @@ def test_killed_celery_workers_finish_every_analysis_once(tmp_path, request, red
         first.wait(10)
         wait_until("worker-1's children to die with it", 10, lambda: not any(map(alive, kids)))
 
-        procs.start("worker-2", ["app.cli", "worker", "--concurrency", "2"], env)
+        procs.start("worker-2", ["tipover.app.cli", "worker", "--concurrency", "2"], env)
         wait_all_finished(base, auth, ids, timeout=120)
     assert_exactly_once(settings, ids, redone)

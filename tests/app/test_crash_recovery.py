@@ -31,10 +31,10 @@ import numpy as np
 import pytest
 from sqlalchemy import create_engine, func, select
 
-from app.config import Settings
-from app.models import Analysis, AnalysisResult
-from app.worker.jobs import claim, claim_next, run_analysis
-from core.presets.make_examples import quintic
+from tipover.app.config import Settings
+from tipover.app.models import Analysis, AnalysisResult
+from tipover.app.worker.jobs import claim, claim_next, run_analysis
+from tipover.core.presets.make_examples import quintic
 
 from .conftest import make_settings
 
@@ -128,7 +128,7 @@ def service_env(settings: Settings, **tipover: object) -> dict[str, str]:
 def start_server(procs: Procs, env: dict[str, str], name: str) -> tuple[subprocess.Popen[bytes], str]:
     """``tipover serve`` on a free port, once it answers; (process, API base URL)."""
     port = free_port()
-    p = procs.start(name, ["app.cli", "serve", "--port", str(port), "--log-level", "warning"], env)
+    p = procs.start(name, ["tipover.app.cli", "serve", "--port", str(port), "--log-level", "warning"], env)
     base = f"http://127.0.0.1:{port}{API}"
 
     def healthy() -> bool:
@@ -144,7 +144,7 @@ def start_server(procs: Procs, env: dict[str, str], name: str) -> tuple[subproce
 
 def editor_token(env: dict[str, str]) -> dict[str, str]:
     out = subprocess.run(
-        [sys.executable, "-m", "app.cli", "token", "create", "--role", "editor", "--name", "crash-test"],
+        [sys.executable, "-m", "tipover.app.cli", "token", "create", "--role", "editor", "--name", "crash"],
         env=env,
         capture_output=True,
         text=True,

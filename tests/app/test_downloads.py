@@ -23,10 +23,10 @@ from urllib.parse import unquote
 import pytest
 from sqlalchemy import func, select, update
 
-from app.config import Settings
-from app.db import Database, upgrade
-from app.disposition import content_disposition
-from app.models import Trajectory
+from tipover.app.config import Settings
+from tipover.app.db import Database, upgrade
+from tipover.app.disposition import content_disposition
+from tipover.app.models import Trajectory
 
 from .conftest import Service
 from .test_api import API, csv_bytes
@@ -227,7 +227,7 @@ def test_data_directory_database_and_blobs_are_private_to_the_user(tmp_path):
     with umask(0o022):
         upgrade(settings)
         db = Database(settings)
-        from app import blobs
+        from tipover.app import blobs
 
         with db.session() as s:
             key = blobs.put(s, b"secret trajectory bytes")

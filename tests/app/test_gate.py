@@ -16,7 +16,7 @@ from collections.abc import Iterator
 import pytest
 import uvicorn
 
-from app.main import create_app
+from tipover.app.main import create_app
 
 from .conftest import Service
 from .test_access import NEEDS
@@ -28,8 +28,8 @@ HUGE = 190 * 2**20
 @pytest.fixture
 def live_server(settings) -> Iterator[tuple[str, int, Service]]:  # type: ignore[no-untyped-def]
     """A real uvicorn server (its own thread) on a free port, with a token per role."""
-    from app.models import User
-    from app.security import create_token
+    from tipover.app.models import User
+    from tipover.app.security import create_token
 
     app = create_app(settings)
     headers = {}
@@ -159,7 +159,7 @@ def test_a_good_document_goes_through_the_gate_unchanged(service: Service) -> No
     """A valid system document goes through the gate unchanged (the demo preset)."""
     from importlib.resources import files
 
-    doc = json.loads(files("core.presets").joinpath("roberta_p80_on_lynx.json").read_text())
+    doc = json.loads(files("tipover.core.presets").joinpath("roberta_p80_on_lynx.json").read_text())
     r = service.client.post(f"{API}/systems", json={"document": doc}, headers=service.as_("admin"))
     assert r.status_code == 201, r.text
     got = service.client.get(f"{API}/systems/{r.json()['id']}", headers=service.as_("viewer")).json()

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from app.headers import PAGE_POLICY
-from app.web.viser_client import POLICY as VISER_POLICY
+from tipover.app.headers import PAGE_POLICY
+from tipover.app.web.viser_client import POLICY as VISER_POLICY
 
 from .conftest import Service
 

@@ -18,15 +18,15 @@ from typing import Any
 
 from sqlalchemy import select
 
-from app.models import AuditEntry
-from core.identification import synthetic
-from core.identification.logs import read_log, read_offset
-from core.identification.pipeline import IdentifyOptions, identify
-from core.identification.processing import ProcessingOptions
-from core.identification.report import report_dict
-from core.identification.result import params_document
-from core.parameters import load_parameters, parameters_from_dict
-from core.system import load_system
+from tipover.app.models import AuditEntry
+from tipover.core.identification import synthetic
+from tipover.core.identification.logs import read_log, read_offset
+from tipover.core.identification.pipeline import IdentifyOptions, identify
+from tipover.core.identification.processing import ProcessingOptions
+from tipover.core.identification.report import report_dict
+from tipover.core.identification.result import params_document
+from tipover.core.model.system import load_system
+from tipover.core.parameters.parameter_set import load_parameters, parameters_from_dict
 
 from .conftest import Service
 

@@ -31,19 +31,19 @@ from scipy.spatial.transform import Rotation
 from sqlalchemy import update
 from websockets.sync.client import ClientConnection, connect, unix_connect
 
-from app.main import create_app
-from app.models import BrowserSession, User
-from app.security import SESSION_COOKIE, create_session
-from app.viz.live import LiveScene, start_live
-from app.viz.recording import record_scene
-from app.viz.scene import SceneInput
-from app.web import viser_client
-from app.web.live import mount_live
-from core.analysis import analyze
-from core.kinematics import forward_kinematics
-from core.parameters import load_parameters
-from core.system import load_system
-from core.trajectory import read_trajectory
+from tipover.app.main import create_app
+from tipover.app.models import BrowserSession, User
+from tipover.app.security import SESSION_COOKIE, create_session
+from tipover.app.viz.live import LiveScene, start_live
+from tipover.app.viz.recording import record_scene
+from tipover.app.viz.scene import SceneInput
+from tipover.app.web import viser_client
+from tipover.app.web.live import mount_live
+from tipover.core.analysis import analyze
+from tipover.core.mechanics.kinematics import forward_kinematics
+from tipover.core.model.system import load_system
+from tipover.core.motion.readers import read_trajectory
+from tipover.core.parameters.parameter_set import load_parameters
 
 PROTOCOL = f"viser-v{viser.__version__}"
 ANALYSES = [(7, "q1 quintic"), (9, "again")]
@@ -60,7 +60,7 @@ def db_kind() -> str:
 def quintic() -> SceneInput:
     system = load_system(None)
     params = load_parameters(None, system)
-    path = resources.files("core.presets").joinpath("examples/q1_quintic_T0.5.csv")
+    path = resources.files("tipover.core.presets").joinpath("examples/q1_quintic_T0.5.csv")
     traj = read_trajectory(Path(str(path)), n_joints=system.n_joints)
     return SceneInput(system, traj.t, traj.q, analyze(system, params, traj).columns(), params)
 

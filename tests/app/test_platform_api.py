@@ -14,20 +14,21 @@ from typing import Any
 import numpy as np
 import pytest
 
-from app import blobs
-from app.models import Trajectory as TrajectoryRow
-from app.storage import trajectory_from_npz, trajectory_to_npz
-from core.analysis import PLATFORM_COLUMNS, AnalysisOptions, AnalysisResult, analyze
-from core.parameters import load_parameters, parameters_from_dict
-from core.payload import make_payload
-from core.presets.make_examples import quintic
-from core.system import RobotSystem, load_system
-from core.trajectory import Trajectory, read_trajectory
+from tipover.app import blobs
+from tipover.app.models import Trajectory as TrajectoryRow
+from tipover.app.storage import trajectory_from_npz, trajectory_to_npz
+from tipover.core.analysis import PLATFORM_COLUMNS, AnalysisOptions, AnalysisResult, analyze
+from tipover.core.model.payload import make_payload
+from tipover.core.model.system import RobotSystem, load_system
+from tipover.core.motion.readers import read_trajectory
+from tipover.core.motion.trajectory import Trajectory
+from tipover.core.parameters.parameter_set import load_parameters, parameters_from_dict
+from tipover.core.presets.make_examples import quintic
 
 from .conftest import Service, run_worker
 
 API = "/api/v1"
-PRESETS = resources.files("core.presets")
+PRESETS = resources.files("tipover.core.presets")
 SYSTEM_DOC: dict[str, Any] = json.loads(PRESETS.joinpath("roberta_p80_on_lynx.json").read_text())
 PARAMS_DOC: dict[str, Any] = json.loads(PRESETS.joinpath("roberta_reference_params.json").read_text())
 ARM_STILL = (0.0, 1.0, 1.0, 0.0, 0.0, 0.0)  # rad, a folded pose

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.presets.make_examples import quintic
 from tests.app.conftest import run_worker
+from tipover.core.presets.make_examples import quintic
 
 API = "/api/v1"
 

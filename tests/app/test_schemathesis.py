@@ -33,8 +33,8 @@ from schemathesis.python import asgi
 from schemathesis.specs.openapi.checks import response_schema_conformance
 from sqlalchemy import func, select
 
-from app.models import Analysis, ApiToken, ParameterSet, System, Trajectory, User
-from app.security import create_token
+from tipover.app.models import Analysis, ApiToken, ParameterSet, System, Trajectory, User
+from tipover.app.security import create_token
 
 from .conftest import Service, run_worker
 from .test_identification_api import post_identification

@@ -19,11 +19,11 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 import pytest
 
-from app import blobs
-from app.disposition import content_disposition
-from app.models import AnalysisResult
-from app.storage import timeline_to_parquet
-from core.presets.make_examples import quintic
+from tipover.app import blobs
+from tipover.app.disposition import content_disposition
+from tipover.app.models import AnalysisResult
+from tipover.app.storage import timeline_to_parquet
+from tipover.core.presets.make_examples import quintic
 
 from .conftest import Service, run_worker
 
@@ -209,7 +209,7 @@ def test_non_finite_values_are_null_in_json_and_as_stored_in_csv(demo):
 
 @pytest.mark.parametrize("chunk_values", [1, 7, 4096, 10**6])
 def test_encoders_agree_with_the_whole_table_at_any_chunk_size(chunk_values):
-    from app.analyses.stream import csv_chunks, json_chunks
+    from tipover.app.analyses.stream import csv_chunks, json_chunks
 
     n = 3001
     rng = np.random.default_rng(chunk_values)
@@ -233,7 +233,7 @@ def test_encoders_agree_with_the_whole_table_at_any_chunk_size(chunk_values):
 
 
 def test_an_empty_timeline_is_a_header_and_empty_lists():
-    from app.analyses.stream import csv_chunks, json_chunks
+    from tipover.app.analyses.stream import csv_chunks, json_chunks
 
     blob = timeline_to_parquet({"t": np.zeros(0), "alpha_hat": np.zeros(0)})
     table = pq.read_table(pa.BufferReader(blob))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.analyses.timeline import critical_segments, window
+from tipover.app.analyses.timeline import critical_segments, window
 
 API = "/api/v1"
 

@@ -9,12 +9,12 @@ import time
 
 from sqlalchemy import select
 
-from app.models import Analysis, AnalysisResult
-from app.worker.jobs import claim_next, run_analysis
+from tipover.app.models import Analysis, AnalysisResult
+from tipover.app.worker.jobs import claim_next, run_analysis
 
 
 def test_a_hung_analysis_fails_at_the_time_limit_and_its_late_result_is_dropped(demo, monkeypatch):
-    import app.analyses.compute as compute_module
+    import tipover.app.analyses.compute as compute_module
 
     real = compute_module.compute
     release = threading.Event()

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 from sqlalchemy import update
 
-from app.models import Trajectory
 from tests.app.conftest import run_worker
+from tipover.app.models import Trajectory
 
 API = "/api/v1"
 STRETCHED = (0.0, np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0)  # SPEC §1: arm horizontal, forward

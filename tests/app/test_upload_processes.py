@@ -14,11 +14,11 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from app.main import create_app
-from app.models import User
-from app.security import create_token
-from app.seed import seed_demo
-from app.worker.embedded import worker_loop
+from tipover.app.main import create_app
+from tipover.app.models import User
+from tipover.app.security import create_token
+from tipover.app.seed import seed_demo
+from tipover.app.worker.embedded import worker_loop
 
 from .test_api import API, csv_bytes
 

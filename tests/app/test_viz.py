@@ -22,14 +22,14 @@ import viser
 import zstandard
 from scipy.spatial.transform import Rotation
 
-from app.viz.recording import frame_samples, record_scene
-from app.viz.scene import GREEN, RED, SceneInput
-from core.analysis import AnalysisOptions, analyze
-from core.kinematics import forward_kinematics
-from core.parameters import load_parameters
-from core.payload import make_payload
-from core.system import load_system
-from core.trajectory import from_arrays, read_trajectory
+from tipover.app.viz.recording import frame_samples, record_scene
+from tipover.app.viz.scene import GREEN, RED, SceneInput
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.mechanics.kinematics import forward_kinematics
+from tipover.core.model.payload import make_payload
+from tipover.core.model.system import load_system
+from tipover.core.motion.readers import from_arrays, read_trajectory
+from tipover.core.parameters.parameter_set import load_parameters
 
 AMBER_RGB = (245, 158, 11)
 WARN_MM = 20.0
@@ -114,7 +114,7 @@ def params(system):  # type: ignore[no-untyped-def]
 
 @pytest.fixture(scope="module")
 def quintic(system, params) -> SceneInput:  # type: ignore[no-untyped-def]
-    path = resources.files("core.presets").joinpath("examples/q1_quintic_T0.5.csv")
+    path = resources.files("tipover.core.presets").joinpath("examples/q1_quintic_T0.5.csv")
     traj = read_trajectory(Path(str(path)), n_joints=system.n_joints)
     result = analyze(system, params, traj)
     return SceneInput(system, traj.t, traj.q, result.columns(), params, warn_margin_mm=WARN_MM)
@@ -276,9 +276,9 @@ def test_moving_platform_and_payload_in_the_recording(system, params):  # type: 
 
 
 def test_com_moves_with_the_motion_as_the_engine_com(quintic, quintic_doc):  # type: ignore[no-untyped-def]
-    """/com is the engine's whole-system COM (core.criteria.system_com_b) projected on the
+    """/com is the engine's whole-system COM (core.stability.criteria.system_com_b) projected on the
     floor at each frame's sample, and /com_drop runs from that COM down to it."""
-    from core.criteria import system_com_b
+    from tipover.core.stability.criteria import system_com_b
 
     t_frame, k = frame_samples(quintic.t, quintic.columns["alpha_hat"], FPS, 1500)
     com_b = system_com_b(quintic.system, quintic.params.p_std, quintic.q[k])
@@ -297,7 +297,7 @@ def test_com_moves_with_the_motion_as_the_engine_com(quintic, quintic_doc):  # t
 def test_zmp_on_the_floor_gives_the_engine_edge_moments(quintic, quintic_doc):  # type: ignore[no-untyped-def]
     """The ZMP's signed distance to edge i times the vertical non-support force -F_z is the
     engine's M_i (core/criteria.py: the ZMP leaves the polygon over edge i exactly when M_i < 0)."""
-    from core.criteria import edge_distances_b, net_wrench_b
+    from tipover.core.stability.criteria import edge_distances_b, net_wrench_b
 
     c = quintic.columns
     t_frame, k = frame_samples(quintic.t, c["alpha_hat"], FPS, 1500)
@@ -316,7 +316,7 @@ def test_zmp_on_the_floor_gives_the_engine_edge_moments(quintic, quintic_doc):  
 def test_force_arrow_fits_and_points_as_the_arm_load(system, params):  # type: ignore[no-untyped-def]
     """A fast swing: the arrow is the arm's force on the platform, R_b_0 (-f_0), at one scale
     for every frame, and its longest is ARROW_MAX_M (not 2 mm/N off the screen)."""
-    from app.viz.scene import ARROW_MAX_M
+    from tipover.app.viz.scene import ARROW_MAX_M
 
     t = np.linspace(0.0, 0.6, 301)
     q = np.column_stack(
@@ -379,7 +379,7 @@ def test_camera_frames_the_polygon_and_the_arm(quintic, quintic_doc):  # type: i
 def test_dashboard_and_scene_share_the_edge_palette():  # type: ignore[no-untyped-def]
     import re
 
-    from app.viz.scene import EDGE_PALETTE
+    from tipover.app.viz.scene import EDGE_PALETTE
 
     js = (Path(__file__).resolve().parents[2] / "static/js/names.js").read_text()
     m = re.search(r"EDGE_PALETTE = \[([^\]]*)\]", js)
@@ -394,7 +394,7 @@ def test_dashboard_and_scene_share_the_edge_palette():  # type: ignore[no-untype
 
 
 def test_live_plot_x_range_is_the_motion():  # type: ignore[no-untyped-def]
-    from app.viz.live import plot_scales
+    from tipover.app.viz.live import plot_scales
 
     t = np.linspace(0.0, 1.0, 1001)
     s = plot_scales(t, np.cos(t))

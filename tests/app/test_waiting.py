@@ -7,8 +7,8 @@ import asyncio
 
 from sqlalchemy import event, update
 
-from app.analyses.waiting import TICK_S, Waiters
-from app.models import Analysis
+from tipover.app.analyses.waiting import TICK_S, Waiters
+from tipover.app.models import Analysis
 
 
 def test_many_waiters_share_one_query_per_tick(demo):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.parameters import load_parameters
-from core.system import RobotSystem, SystemSpec, load_system, system_from_spec
+from tipover.core.model.system import RobotSystem, SystemSpec, load_system, system_from_spec
+from tipover.core.parameters.parameter_set import load_parameters
 
 LYNX_POLYGON = [
     [-0.22262, -0.15116, -0.743],

@@ -11,13 +11,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.advisor import Margin, advise_payload, advise_speed, retime, write_trajectory
-from core.analysis import AnalysisOptions, analyze
-from core.kinematics import forward_kinematics
-from core.parameters import with_payload
-from core.payload import make_payload
-from core.platform_motion import PlatformPath
-from core.trajectory import from_arrays, read_trajectory
+from tipover.core.advisor.margins import Margin
+from tipover.core.advisor.payload import advise_payload
+from tipover.core.advisor.speed import advise_speed, retime
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.mechanics.kinematics import forward_kinematics
+from tipover.core.model.payload import make_payload
+from tipover.core.motion.platform_path import PlatformPath
+from tipover.core.motion.readers import from_arrays, read_trajectory
+from tipover.core.motion.writers import write_trajectory
+from tipover.core.parameters.parameter_set import with_payload
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "core" / "presets" / "examples"
 STRETCHED = np.array([0.0, np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0])
@@ -179,7 +182,7 @@ def test_payload_on_a_motion_that_already_tips_is_null(roberta, reference):
 
 def run_advise(*args):
     """``tipover advise`` as a user runs it: a real process."""
-    cmd = [sys.executable, "-m", "core.advise_cli", "advise", *map(str, args)]
+    cmd = [sys.executable, "-m", "tipover.core.cli", "advise", *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
 
 

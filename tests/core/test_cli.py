@@ -13,7 +13,7 @@ import pyarrow.parquet as pq
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "core" / "presets" / "examples"
-TIPOVER = [sys.executable, "-m", "core.cli"]
+TIPOVER = [sys.executable, "-m", "tipover.core.cli"]
 
 
 def run(*args: str) -> subprocess.CompletedProcess[str]:
@@ -91,8 +91,8 @@ def test_bad_nominal_is_a_usage_error():
 
 @pytest.mark.parametrize("spreads", [False, True])
 def test_analyze_adds_the_band_only_for_a_parameter_file_with_spreads(tmp_path, spreads):
-    from core.parameters import load_parameters
-    from core.system import load_system
+    from tipover.core.model.system import load_system
+    from tipover.core.parameters.parameter_set import load_parameters
 
     ref = load_parameters(None, load_system())
     doc = {"format": "wrench", "values": ref.grouped_dict()}

@@ -12,16 +12,15 @@ from pathlib import Path
 
 import pytest
 
-from core.errors import InputError
-from core.jsonfile import MAX_DEPTH, parse_json, too_deep
+from tipover.core.errors import InputError
+from tipover.core.jsonfile import MAX_DEPTH, parse_json, too_deep
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "core" / "presets" / "examples"
 TRAJ = EXAMPLES / "q1_quintic_T0.5.csv"
-MODULES = {"analyze": "core.cli", "advise": "core.advise_cli", "identify": "core.identify_cli"}
 
 
 def tipover(command: str, *args: object) -> subprocess.CompletedProcess[str]:
-    cmd = [sys.executable, "-m", MODULES[command], command, *map(str, args)]
+    cmd = [sys.executable, "-m", "tipover.core.cli", command, *map(str, args)]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300)
 
 

@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.advisor import advise_payload
-from core.analysis import analyze
-from core.criteria import compare_criteria, criteria_timeline, edge_distances_b
-from core.parameters import with_payload
-from core.trajectory import from_arrays, read_trajectory
 from tests.core.conftest import pinocchio_twin
 from tests.core.test_advisor import EXAMPLES, STRETCHED, quintic_q1
+from tipover.core.advisor.comparison import compare_criteria
+from tipover.core.advisor.payload import advise_payload
+from tipover.core.analysis import analyze
+from tipover.core.motion.readers import from_arrays, read_trajectory
+from tipover.core.parameters.parameter_set import with_payload
+from tipover.core.stability.criteria import criteria_timeline, edge_distances_b
 
 
 def still(q):
@@ -137,11 +138,13 @@ def test_a_slow_motion_never_warns(roberta, reference):
 @pytest.mark.parametrize("moving", [False, True])
 def test_compiled_criteria_equal_the_numpy_reference(roberta, reference, moving):
     """Random poses and motions, a payload held part of the time, standing or moving platform:
-    the compiled pass equals the readable numpy functions of core.criteria."""
-    from core.analysis import AnalysisOptions, platform_terms
-    from core.criteria import force_angle, net_wrench_b, system_com_b, zmp_b
-    from core.payload import make_payload
-    from core.platform_motion import PlatformPath, lower_body_accelerations
+    the compiled pass equals the readable numpy functions of core.stability.criteria."""
+    from tipover.core.analysis import AnalysisOptions
+    from tipover.core.mechanics.platform_motion import lower_body_accelerations
+    from tipover.core.model.payload import make_payload
+    from tipover.core.motion.platform_path import PlatformPath
+    from tipover.core.stability.criteria import force_angle, net_wrench_b, system_com_b, zmp_b
+    from tipover.core.stability.edge_terms import platform_terms
 
     rng = np.random.default_rng(8)
     N = 400

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.dynamics import base_wrench, regressor_std
-from core.grouping import exactness_residual, numeric_grouping, table_3_4
-from core.kinematics import BaseMotion
+from tipover.core.mechanics.dynamics import base_wrench, regressor_std
+from tipover.core.mechanics.kinematics import BaseMotion
+from tipover.core.parameters.grouping import exactness_residual, numeric_grouping, table_3_4
 
 from .conftest import pinocchio_twin, random_arm, random_std_params
 
@@ -146,7 +146,7 @@ def test_shape_errors_say_what_was_expected(roberta, reference):
 
 @pytest.mark.parametrize("scale", [1e-9, 1.0, 30.0, 1e4, 2e5])
 def test_kernel_sincos_within_one_ulp_of_libm(scale):
-    from core.dynamics import sincos
+    from tipover.core.mechanics.dynamics import sincos
 
     rng = np.random.default_rng(int(scale) + 1)
     x = np.r_[rng.uniform(-scale, scale, 4000), 0.0, -0.0, np.pi / 4, -np.pi / 2, 3 * np.pi / 4]

@@ -10,18 +10,18 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from core.errors import InputError
-from core.frames import rot_x, rot_z
-from core.grouping import WRENCH_NAMES_3_4
-from core.identification import synthetic
-from core.identification.estimation import estimate
-from core.identification.logs import ForceLog
-from core.identification.models import EXT_NAMES, make_model
-from core.identification.pipeline import IdentifyOptions, identify
-from core.identification.processing import ProcessingOptions, offset_mean, process_log
-from core.identification.sensor import SensorSpec
-from core.parameters import parameters_from_dict
 from tests.core.conftest import random_arm, random_std_params
+from tipover.core.errors import InputError
+from tipover.core.frames import rot_x, rot_z
+from tipover.core.identification import synthetic
+from tipover.core.identification.estimation import estimate
+from tipover.core.identification.logs import ForceLog
+from tipover.core.identification.models import EXT_NAMES, make_model
+from tipover.core.identification.pipeline import IdentifyOptions, identify
+from tipover.core.identification.processing import ProcessingOptions, offset_mean, process_log
+from tipover.core.identification.sensor import SensorSpec
+from tipover.core.parameters.grouping import WRENCH_NAMES_3_4
+from tipover.core.parameters.parameter_set import parameters_from_dict
 
 PERIOD = 5.0
 DYNAMIC = {"speed_rad_s": 2.0, "amplitude_rad": 1.0}
@@ -136,7 +136,7 @@ def test_thesis_pipeline_step_by_step(roberta, truth, thesis_prior, id_log):
 def test_before_rmse_matches_the_symbolic_error(roberta, truth, thesis_prior, id_log):
     """ "before" RMSE = sqrt(mean(eps^2) + sigma^2) with eps = W (kappa_true - kappa_f*), here
     from the exact motion and the true parameters."""
-    from core.dynamics import base_wrench
+    from tipover.core.mechanics.dynamics import base_wrench
 
     doc = synthetic.excitation(roberta, seed=0, period_s=PERIOD, **DYNAMIC)
     lg = synthetic.synthesize(roberta, truth, doc, periods=1)

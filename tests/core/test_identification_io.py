@@ -11,18 +11,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.identification import synthetic
-from core.identification.logs import read_log, read_offset
-from core.identification.pipeline import IdentifyOptions, identify
-from core.identification.processing import ProcessingOptions
-from core.identification.report import report_dict, report_html
-from core.identification.result import params_document
-from core.identification.sensor import SensorSpec
-from core.parameters import parameters_from_dict
+from tipover.core.errors import InputError
+from tipover.core.identification import synthetic
+from tipover.core.identification.logs import read_log, read_offset
+from tipover.core.identification.pipeline import IdentifyOptions, identify
+from tipover.core.identification.processing import ProcessingOptions
+from tipover.core.identification.report import report_dict, report_html
+from tipover.core.identification.result import params_document
+from tipover.core.identification.sensor import SensorSpec
+from tipover.core.parameters.parameter_set import parameters_from_dict
 
 PERIOD = 5.0
-TIPOVER = [sys.executable, "-m", "app.cli"]
+TIPOVER = [sys.executable, "-m", "tipover.app.cli"]
 EXAMPLE = Path(__file__).resolve().parents[2] / "core" / "presets" / "examples" / "q1_quintic_T0.5.csv"
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.analysis import AnalysisOptions, analyze
-from core.dynamics import base_wrench
-from core.platform_motion import PlatformMotion, PlatformPath, base_motion
-from core.trajectory import from_arrays
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.platform_motion import PlatformMotion, base_motion
+from tipover.core.motion.platform_path import PlatformPath
+from tipover.core.motion.readers import from_arrays
 
 from .conftest import pinocchio_twin, random_arm, random_std_params
 

@@ -18,10 +18,10 @@ import sys
 import numpy as np
 import pytest
 
-from core.analysis import AnalysisOptions, analyze
-from core.errors import InputError
-from core.payload import make_payload
-from core.trajectory import from_arrays
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.errors import InputError
+from tipover.core.model.payload import make_payload
+from tipover.core.motion.readers import from_arrays
 
 STRETCHED = (0.0, np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0)
 REACH = 0.380 + 0.420 + 0.318  # m, flange ahead of S_b's origin (SPEC §1)
@@ -110,7 +110,7 @@ def test_cli_analyses_a_start_that_tips(tmp_path, extra):
         [
             sys.executable,
             "-m",
-            "core.cli",
+            "tipover.core.cli",
             "analyze",
             str(f),
             "--payload",

@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from core.dynamics import base_wrench, regressor_std
-from core.errors import InputError
-from core.grouping import WRENCH_NAMES_3_4
-from core.parameters import THESIS_BASE_NAMES, load_parameters, parameters_from_dict
-from core.presets.reference_model import document
+from tipover.core.errors import InputError
+from tipover.core.mechanics.dynamics import base_wrench, regressor_std
+from tipover.core.parameters.grouping import WRENCH_NAMES_3_4
+from tipover.core.parameters.parameter_set import THESIS_BASE_NAMES, load_parameters, parameters_from_dict
+from tipover.core.presets.reference_model import document
 
 from .conftest import random_arm, random_std_params
 

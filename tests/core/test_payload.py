@@ -7,13 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from core.analysis import AnalysisOptions, analyze, payload_wrench
-from core.dynamics import base_wrench
-from core.errors import InputError
-from core.parameters import with_payload
-from core.payload import make_payload, parse_payload_option
-from core.platform_motion import base_motion
-from core.trajectory import from_arrays, read_trajectory
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.errors import InputError
+from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.payload_wrench import payload_wrench
+from tipover.core.mechanics.platform_motion import base_motion
+from tipover.core.model.payload import make_payload, parse_payload_option
+from tipover.core.motion.readers import from_arrays, read_trajectory
+from tipover.core.parameters.parameter_set import with_payload
 
 from .conftest import pinocchio_twin, random_arm, random_std_params
 from .test_moving_base import motion_from_states, random_platform_states, system_com_b

@@ -10,12 +10,13 @@ import numpy as np
 import pyarrow.csv as pc
 import pytest
 
-from core.analysis import analyze
-from core.dynamics import base_wrench
-from core.errors import InputError
-from core.platform_motion import PlatformPath, base_motion, platform_motion, wheel_torques
-from core.system import load_system
-from core.trajectory import from_arrays, read_trajectory
+from tipover.core.analysis import analyze
+from tipover.core.errors import InputError
+from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.platform_motion import base_motion, platform_motion, wheel_torques
+from tipover.core.model.system import load_system
+from tipover.core.motion.platform_path import PlatformPath
+from tipover.core.motion.readers import from_arrays, read_trajectory
 
 from .conftest import random_arm, random_std_params
 from .test_moving_base import motion_from_states, pinocchio_planar, random_platform_states
@@ -190,7 +191,8 @@ def test_cli_takes_platform_columns_and_payloads(tmp_path):
     src = tmp_path / "drive.csv"
     src.write_text(header + "\n" + "\n".join(rows) + "\n")
     out, summ = tmp_path / "tl.csv", tmp_path / "s.json"
-    cmd = [sys.executable, "-m", "core.cli", "analyze", str(src), "--out", str(out), "--summary", str(summ)]
+    cmd = [sys.executable, "-m", "tipover.core.cli", "analyze", str(src), "--out", str(out)]
+    cmd += ["--summary", str(summ)]
     r = subprocess.run([*cmd, "--payload", "2,0,0,0.05,0.5,1.5"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     s = json.loads(summ.read_text())

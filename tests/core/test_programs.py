@@ -7,13 +7,20 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_trapezoid
 
-from core.advisor import advise_speed, retime
-from core.analysis import analyze
-from core.errors import InputError
-from core.ik import flange_pose_0, jacobian_0, solve_ik
-from core.parameters import with_payload
-from core.programs import profile, program_schema, quintic_time, sample_program, trapezoid_time
-from core.trajectory import differentiate, from_arrays
+from tipover.core.advisor.speed import advise_speed, retime
+from tipover.core.analysis import analyze
+from tipover.core.errors import InputError
+from tipover.core.mechanics.ik import flange_pose_0, jacobian_0, solve_ik
+from tipover.core.mechanics.programs import (
+    profile,
+    program_schema,
+    quintic_time,
+    sample_program,
+    trapezoid_time,
+)
+from tipover.core.motion.differentiation import differentiate
+from tipover.core.motion.readers import from_arrays
+from tipover.core.parameters.parameter_set import with_payload
 
 Q0 = [0.1, 0.5, 1.0, 0.2, 0.7, 0.1]
 VMAX = np.array([2.0, 2.0, 2.0, 3.0, 3.0, 3.0])

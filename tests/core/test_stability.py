@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.analysis import AnalysisOptions, analyze
-from core.dynamics import base_wrench
-from core.errors import InputError
-from core.kinematics import forward_kinematics
-from core.parameters import with_payload
-from core.stability import edge_map, edge_moments, mhs
-from core.trajectory import from_arrays
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.errors import InputError
+from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.kinematics import forward_kinematics
+from tipover.core.motion.readers import from_arrays
+from tipover.core.parameters.parameter_set import with_payload
+from tipover.core.stability.mhs import edge_map, edge_moments, mhs
 
 STRETCHED = np.array([0.0, np.pi / 2, np.pi / 2, 0.0, 0.0, 0.0])
 
@@ -104,7 +104,7 @@ def test_payload_is_exact_in_grouped_form(roberta, reference):
     rng = np.random.default_rng(3)
     P = with_payload(reference, roberta, 4.2, np.array([0.01, -0.02, 0.05]), np.diag([0.01, 0.02, 0.015]))
     q, qd, qdd = rng.normal(size=(3, 30, 6))
-    from core.dynamics import regressor_std
+    from tipover.core.mechanics.dynamics import regressor_std
 
     Yg = P.grouping.regressor(regressor_std(roberta, q, qd, qdd))
     f = base_wrench(roberta, P.p_std, q, qd, qdd)
@@ -156,7 +156,7 @@ def test_section_6_slow_motion_tips_mid_motion_where_speed_peaks(section6):
 def test_time_scaling_identity(roberta, reference, s):
     """M_i(s) = S_i + D_i / s^2 for the same path played s times slower (SPEC §2): the split
     of the original motion against the full engine run on the retimed one."""
-    from core.analysis import edge_moments_split
+    from tipover.core.stability.edge_terms import edge_moments_split
 
     S, D = edge_moments_split(roberta, reference, from_arrays(*quintic(0.3, samples=301)))
     slow = analyze(roberta, reference, from_arrays(*quintic(0.3 * s, samples=301)))
@@ -166,8 +166,8 @@ def test_time_scaling_identity(roberta, reference, s):
 
 def test_yaw_of_the_whole_system_changes_no_margin(roberta, reference):
     """Turning arm mount, polygon and bodies together about z_b leaves every M_i unchanged."""
-    from core.frames import rot_z
-    from core.system import SystemSpec, system_from_spec
+    from tipover.core.frames import rot_z
+    from tipover.core.model.system import SystemSpec, system_from_spec
 
     spec = roberta.spec.model_dump()
     Rz = rot_z(0.7)
@@ -222,7 +222,7 @@ def test_summary_intervals_and_margin(section6, roberta, reference):
 
 
 def test_compiled_mhs_equals_numpy_definition(roberta, reference):
-    from core.stability import mhs_timeline
+    from tipover.core.stability.mhs import mhs_timeline
 
     rng = np.random.default_rng(11)
     q, qd, qdd = rng.normal(0, 2, (3, 2000, 6))

@@ -11,11 +11,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.analysis import AnalysisOptions, analyze
-from core.parameters import parameters_from_dict
-from core.payload import make_payload
-from core.system import load_system
-from core.trajectory import from_arrays
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.model.payload import make_payload
+from tipover.core.model.system import load_system
+from tipover.core.motion.readers import from_arrays
+from tipover.core.parameters.parameter_set import parameters_from_dict
 
 M1, COM1 = 10.0, (0.3, 0.0, 0.0)  # kg; m in link frame 1: the only massive link
 PAYLOAD = 5.0  # kg, a point mass at the flange origin, held from T_GRASP on
@@ -122,7 +122,7 @@ def test_carried_mass_counts_the_held_payload(case):  # type: ignore[no-untyped-
 
 
 def test_without_payload_carried_mass_is_the_system_mass(case):  # type: ignore[no-untyped-def]
-    from core.parameters import parameters_from_dict as params_of
+    from tipover.core.parameters.parameter_set import parameters_from_dict as params_of
 
     system = load_system()
     links = [[0.0] * 10 for _ in range(6)]

@@ -7,9 +7,9 @@ import copy
 import numpy as np
 import pytest
 
-from core.errors import InputError
-from core.kinematics import forward_kinematics
-from core.system import load_system
+from tipover.core.errors import InputError
+from tipover.core.mechanics.kinematics import forward_kinematics
+from tipover.core.model.system import load_system
 
 
 def test_builtin_roberta_geometry(roberta):

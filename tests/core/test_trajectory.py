@@ -1,4 +1,4 @@
-"""core.trajectory: finite differences, CSV / ROS 2 JSON readers, validation with located errors."""
+"""core.motion.trajectory: finite differences, CSV / ROS 2 JSON readers, validation with located errors."""
 
 from __future__ import annotations
 
@@ -10,9 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core import trajectory
-from core.errors import InputError
-from core.trajectory import SampleLimits, Trajectory, differentiate, from_arrays, read_trajectory
+from tipover.core.errors import InputError
+from tipover.core.motion import csv_reader
+from tipover.core.motion.differentiation import differentiate
+from tipover.core.motion.readers import from_arrays, read_trajectory
+from tipover.core.motion.trajectory import SampleLimits, Trajectory
 
 N_JOINTS = 3
 NAMES = ("shoulder", "elbow", "wrist")
@@ -286,7 +288,7 @@ def test_csv_positions_only_with_comments_blank_lines_crlf_bom_and_spaces():
 def scan_pieces(request, monkeypatch):
     """Locate CSV errors scanning the file in one piece, or in pieces of a line or two."""
     if request.param == "many pieces":
-        monkeypatch.setattr(trajectory, "_SCAN_BLOCK", 8)
+        monkeypatch.setattr(csv_reader, "_SCAN_BLOCK", 8)
 
 
 def test_csv_line_numbers_count_comments_and_blank_lines(scan_pieces):

@@ -7,16 +7,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.analysis import AnalysisOptions, analyze
-from core.covariance import MSZ1_DEFAULT_REL, ParameterCovariance
-from core.dynamics import base_wrench, regressor_std
-from core.errors import InputError
-from core.grouping import std_names
-from core.kinematics import BaseMotion
-from core.parameters import parameters_from_dict
-from core.stability import edge_map
-from core.uncertainty import UNCERTAINTY_COLUMNS, edge_moment_std
 from tests.core.test_advisor import quintic_q1
+from tipover.core.analysis import AnalysisOptions, analyze
+from tipover.core.errors import InputError
+from tipover.core.mechanics.dynamics import base_wrench, regressor_std
+from tipover.core.mechanics.kinematics import BaseMotion
+from tipover.core.parameters.covariance import MSZ1_DEFAULT_REL, ParameterCovariance
+from tipover.core.parameters.grouping import std_names
+from tipover.core.parameters.parameter_set import parameters_from_dict
+from tipover.core.stability.mhs import edge_map
+from tipover.core.stability.uncertainty import UNCERTAINTY_COLUMNS, edge_moment_std
 
 COV = {
     "names": ["msxR3", "msyR3", "msR"],
@@ -34,7 +34,7 @@ def uncertain(roberta, reference):
 
 def per_direction_std(system, params, traj, cov, base=None):
     """sigma of every edge moment from one base-wrench pass per principal direction of the
-    covariance (the former implementation: independent of core.edge_variance)."""
+    covariance (the former implementation: independent of core.stability.edge_variance)."""
     lam, V = np.linalg.eigh(cov.matrix)
     keep = lam > 1e-9 * lam.max()
     directions = np.einsum("kr,kij->rij", V[:, keep] * np.sqrt(lam[keep]), cov.directions)
@@ -166,7 +166,7 @@ def test_compiled_variance_equals_the_per_direction_passes(roberta, reference, m
     N = 2001  # odd: a sample pair cut short at the end
     q = rng.uniform(-np.pi, np.pi, (N, 6))
     qd, qdd = rng.normal(0, 2.0, (2, N, 6))
-    from core.trajectory import from_arrays
+    from tipover.core.motion.readers import from_arrays
 
     traj = from_arrays(np.arange(N) * 1e-3, q, qd, qdd)
     base = BaseMotion(*rng.normal(size=(3, N, 3))) if moving else None
@@ -193,9 +193,9 @@ def test_a_file_with_spreads_adds_the_band_and_one_without_does_not(roberta, ref
 
 def test_band_on_a_moving_platform_with_a_payload(roberta, uncertain):
     """Platform motion and payloads shift M, not sigma; msz1 now has an effect."""
-    from core.payload import make_payload
-    from core.platform_motion import PlatformPath
-    from core.trajectory import from_arrays
+    from tipover.core.model.payload import make_payload
+    from tipover.core.motion.platform_path import PlatformPath
+    from tipover.core.motion.readers import from_arrays
 
     params, cov = uncertain
     base = quintic_q1(1.5, samples=151)
@@ -204,7 +204,7 @@ def test_band_on_a_moving_platform_with_a_payload(roberta, uncertain):
     traj = from_arrays(base.t, base.q, base.qd, base.qdd, platform=path)
     pay = (make_payload(2.0, [0.0, 0.0, 0.05], None, 0.3, 1.0),)
     res = analyze(roberta, params, traj, AnalysisOptions(payloads=pay))
-    from core.analysis import platform_terms
+    from tipover.core.stability.edge_terms import platform_terms
 
     _, motion, _ = platform_terms(roberta, traj)
     sigma = per_direction_std(roberta, params, traj, cov, motion)

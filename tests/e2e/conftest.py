@@ -52,7 +52,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         "TIPOVER_WORKERS": "2",
         "TIPOVER_LIVE_VIEWER": "1",  # the live viewer on (served under /live/ behind the login)
     }
-    tipover = [sys.executable, "-m", "app.cli"]
+    tipover = [sys.executable, "-m", "tipover.app.cli"]
     log = open(data / "server.log", "wb")
     proc = subprocess.Popen(
         [*tipover, "serve", "--port", str(port)], env=env, stdout=log, stderr=subprocess.STDOUT

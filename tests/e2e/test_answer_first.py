@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from core.trajectory import read_trajectory
+from tipover.core.motion.readers import read_trajectory
 
 from .conftest import ARTIFACTS, Page
 from .test_operator_numbers import close, positions_csv

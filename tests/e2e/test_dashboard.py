@@ -10,7 +10,7 @@ import re
 
 import numpy as np
 
-from core.presets.make_examples import quintic
+from tipover.core.presets.make_examples import quintic
 
 from .conftest import ARTIFACTS
 

@@ -12,7 +12,7 @@ from urllib.parse import parse_qs, urlparse
 
 import pytest
 
-from app.viz.scene import EDGE_PALETTE
+from tipover.app.viz.scene import EDGE_PALETTE
 
 from .conftest import ARTIFACTS, Page
 from .test_operator_numbers import PIXELS, readout_t

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.presets.make_examples import quintic
+from tipover.core.presets.make_examples import quintic
 
 from .conftest import Page
 

@@ -233,7 +233,7 @@ def test_compare_overlays_two_analyses_of_one_system(page, server):
 
 def test_compare_refuses_analyses_of_different_systems(page, server):
     p = page.page
-    presets = resources.files("core.presets")
+    presets = resources.files("tipover.core.presets")
     doc = json.loads(presets.joinpath("roberta_p80_on_lynx.json").read_text())
     doc["name"] = "The second cart (e2e compare)"
     params = json.loads(presets.joinpath("roberta_reference_params.json").read_text())

@@ -1,0 +1,99 @@
+"""``tipover analyze``: the base wrench and MHS timeline of one trajectory.
+
+``tipover analyze TRAJECTORY [--system F] [--params F] [--nominal first|max|VALUE]
+[--payload MASS,X,Y,Z,T_GRASP[,T_RELEASE]]... [--out TIMELINE.csv|.parquet] [--summary SUMMARY.json]``
+
+A platform path (CSV columns x,y,phi or v,omega or theta_l,theta_r; JSON
+multi_dof_joint_trajectory) and payloads (CSV payload_* columns; JSON "payloads") in the
+trajectory file are analysed with it; ``--payload`` adds payloads (kg; COM in the flange frame,
+m; times in s).
+
+Defaults: the built-in Roberta P80.800 on Adept Lynx and its approximate reference
+parameters.  Without ``--summary`` the summary JSON goes to stdout.  Bad input: exit code 2
+and one line on stderr saying what is wrong and where; never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from tipover.core.cli.arguments import check_suffix, nominal_arg
+
+TRAJECTORY_SUFFIXES = (".csv", ".json")
+"""What ``TRAJECTORY`` may end with (any case): the format comes from it."""
+
+
+def add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """The ``analyze`` subcommand (the service's CLI adds it to its own parser)."""
+    a = sub.add_parser("analyze", help="base wrench and MHS timeline, standing or moving platform")
+    a.add_argument(
+        "trajectory",
+        help="CSV (t,q1..qn[,qd..][,qdd..][,x,y,phi | v,omega | theta_l,theta_r][,payload_..]) "
+        "or ROS 2 JointTrajectory / MoveIt RobotTrajectory JSON",
+    )
+    a.add_argument("--system", help="system JSON (default: built-in Roberta P80.800 on Adept Lynx)")
+    a.add_argument("--params", help="parameter JSON (default: built-in approximate reference set)")
+    a.add_argument("--nominal", type=nominal_arg, default="first", help="alpha_nom: first, max or a value")
+    a.add_argument(
+        "--payload",
+        action="append",
+        default=[],
+        metavar="MASS,X,Y,Z,T_GRASP[,T_RELEASE]",
+        help="a payload held at the flange: kg, COM in the flange frame (m), grasp and release "
+        "time (s; no release: held to the end); repeatable",
+    )
+    a.add_argument("--out", help="timeline file (.csv or .parquet)")
+    a.add_argument("--summary", help="summary JSON file, .json (default: print to stdout)")
+    a.set_defaults(run=analyze_command)
+
+
+def analyze_command(args: argparse.Namespace) -> int:
+    import threading
+
+    from tipover.core.analysis import AnalysisOptions, analyze, warm_up
+    from tipover.core.model.payload import parse_payload_option
+    from tipover.core.model.system import load_system
+    from tipover.core.motion.readers import read_trajectory
+    from tipover.core.motion.writers import TIMELINE_SUFFIXES, write_summary, write_timeline
+    from tipover.core.parameters.parameter_set import load_parameters
+
+    check_suffix(args.trajectory, "TRAJECTORY", TRAJECTORY_SUFFIXES)
+    check_suffix(args.out, "--out", TIMELINE_SUFFIXES)
+    check_suffix(args.summary, "--summary", (".json",))
+    system = load_system(args.system)
+    params = load_parameters(args.params, system)
+    payloads = tuple(parse_payload_option(text) for text in args.payload)
+    warming = threading.Thread(target=warm_up, args=(system,), daemon=True)
+    warming.start()  # overlaps kernel loading with parsing the file
+    traj = read_trajectory(
+        args.trajectory,
+        n_joints=system.n_joints,
+        joint_names=system.joint_names,
+        platform_joint=system.drive.joint_name,
+    )
+    warming.join()
+    result = analyze(system, params, traj, AnalysisOptions(nominal=args.nominal, payloads=payloads))
+    if args.out:
+        write_timeline(args.out, result.columns())
+    if args.summary:
+        write_summary(args.summary, result.summary)
+        s = result.summary
+        print(
+            f"{s['verdict']}: min alpha_hat {s['min_alpha_hat']:.4g} at t = {s['t_min_alpha_hat']:.4g} s "
+            f"(edge e{s['critical_edge_at_min']}), {len(s['unstable_intervals'])} unstable interval(s), "
+            f"{s['samples']} samples"
+        )
+        if "platform" in s:
+            pl, m = s["platform"], s["msz1"]
+            print(
+                f"platform: max wheel torque {pl['max_wheel_torque_nm']:.4g} N m at t = "
+                f"{pl['t_max_wheel_torque']:.4g} s; min alpha_hat {m['min_alpha_hat_minus']:.4g} / "
+                f"{m['min_alpha_hat_plus']:.4g} at -/+{m['variation']:.0%} msz1 ({m['source']})"
+            )
+    else:
+        print(json.dumps(result.summary, indent=2))
+    for w in result.summary["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
+    return 0

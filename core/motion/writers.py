@@ -1,0 +1,146 @@
+"""Writing timelines (CSV or Parquet) and summaries (JSON)."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.csv as pa_csv
+import pyarrow.parquet as pq
+
+from tipover.core.errors import InputError
+from tipover.core.motion.platform_path import CSV_GROUPS
+from tipover.core.motion.trajectory import Trajectory
+
+TIMELINE_SUFFIXES = (".csv", ".parquet")
+"""The file name suffixes :func:`write_timeline` knows (any case)."""
+
+UNITS = {
+    "t": "s",
+    "fx": "N",
+    "fy": "N",
+    "fz": "N",
+    "mx": "N m",
+    "my": "N m",
+    "mz": "N m",
+    "alpha": "MHS",
+    "alpha_hat": "1",
+    "critical_edge": "1-based edge index",
+    "margin_mm": "mm",
+    "x": "m",
+    "y": "m",
+    "phi": "rad",
+    "v": "m/s",
+    "omega": "rad/s",
+    "a_x": "m/s^2",
+    "a_y": "m/s^2",
+    "tau_l": "N m",
+    "tau_r": "N m",
+    "wheel_torque_over": "flag (1: a wheel torque above the drive limit)",
+    "payload_kg": "kg",
+}
+"""Units of the timeline columns (field metadata ``unit``); ``M_i`` are N m, ``alpha_i`` MHS.
+Moving platform (:data:`core.analysis.PLATFORM_COLUMNS`): x, y, phi the pose of the mount F
+in the world W; v the speed of P; omega the yaw rate; a_x, a_y the acceleration of F in S_b;
+tau_l, tau_r the drive wheel torques."""
+
+
+def timeline_table(columns: dict[str, np.ndarray]) -> pa.Table:
+    """Arrow table of the timeline with units in the field metadata."""
+    fields, arrays = [], []
+    for name, values in columns.items():
+        arr = pa.array(np.ascontiguousarray(values))
+        unit = UNITS.get(name) or ("N m" if name.startswith("M_") else "MHS")
+        fields.append(pa.field(name, arr.type, metadata={"unit": unit}))
+        arrays.append(arr)
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields))
+
+
+def write_timeline(path: str | os.PathLike[str], columns: dict[str, np.ndarray]) -> None:
+    """Write to ``path``: Parquet when it ends ``.parquet``, CSV with a header line when it
+    ends ``.csv``; any other suffix is an :class:`InputError` (nothing is written).
+
+    Written to a temporary name first and renamed, so a crash never leaves half a file.
+    """
+    path = Path(path)
+    if path.suffix.lower() not in TIMELINE_SUFFIXES:
+        raise InputError(
+            f"cannot tell the timeline format from the file name suffix {path.suffix!r}",
+            source=os.fspath(path),
+            hint="name the file .csv or .parquet",
+        )
+    tmp = path.with_name(path.name + ".part")
+    table = timeline_table(columns)
+    if path.suffix.lower() == ".parquet":
+        pq.write_table(table, tmp, compression="zstd", use_dictionary=False)  # floats rarely repeat
+    else:
+        _write_csv_parallel(table, tmp)
+    os.replace(tmp, path)
+
+
+def _write_csv_parallel(table: pa.Table, path: Path, rows_per_chunk: int = 65536) -> None:
+    """CSV with a plain header line, formatted on all cores in row chunks, written in order.
+
+    Number formatting dominates (shortest round-trip text for every double); pyarrow does it
+    without the GIL, so chunks format in parallel; at most 2 x cores chunks are in memory.
+    """
+    workers = os.cpu_count() or 1
+    opts = pa_csv.WriteOptions(include_header=False)
+
+    def render(start: int) -> bytes:
+        buf = io.BytesIO()
+        pa_csv.write_csv(table.slice(start, rows_per_chunk), buf, write_options=opts)
+        return buf.getvalue()
+
+    with open(path, "wb") as out, ThreadPoolExecutor(workers) as pool:
+        out.write((",".join(table.column_names) + "\n").encode())
+        queue: deque[Future[bytes]] = deque()
+        for start in range(0, table.num_rows, rows_per_chunk):
+            queue.append(pool.submit(render, start))
+            if len(queue) >= 2 * workers:
+                out.write(queue.popleft().result())
+        while queue:
+            out.write(queue.popleft().result())
+
+
+def write_summary(path: str | os.PathLike[str], summary: dict[str, Any]) -> None:
+    path = Path(path)
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+
+def write_trajectory(path: str | os.PathLike[str], traj: Trajectory) -> None:
+    """Write a trajectory as CSV ``t, q1..qn, qd1..qdn, qdd1..qddn`` (s, rad, rad/s, rad/s^2)
+    or Parquet (``.parquet``) with the same columns, plus the platform path's columns and the
+    per-sample payload columns (:mod:`core.motion.platform_path`, :mod:`core.model.payload`); the CSV reads
+    back with :func:`core.motion.readers.read_trajectory` to the last bit."""
+    from tipover.core.model.payload import CSV_COM, CSV_INERTIA, CSV_MASS
+
+    n = traj.n_joints
+    cols = {"t": traj.t}
+    for name, x in (("q", traj.q), ("qd", traj.qd), ("qdd", traj.qdd)):
+        cols |= {f"{name}{j + 1}": x[:, j] for j in range(n)}
+    if traj.platform is not None:
+        cols |= dict(zip(CSV_GROUPS[traj.platform.kind], traj.platform.values.T, strict=True))
+    if traj.payloads:
+        held = np.array([p.held(traj.t) for p in traj.payloads])
+        if (held.sum(axis=0) > 1).any():
+            raise InputError("payloads held at the same time cannot be written as per-sample columns")
+        rows = np.zeros((traj.n_samples, 10))
+        for p, h in zip(traj.payloads, held, strict=True):
+            I_e = np.zeros((3, 3)) if p.inertia_e is None else np.array(p.inertia_e)
+            inertia = [I_e[0, 0], I_e[1, 1], I_e[2, 2], I_e[0, 1], I_e[0, 2], I_e[1, 2]]
+            rows[h] = [p.mass, *p.com_e, *inertia]
+        names = (CSV_MASS, *CSV_COM, *CSV_INERTIA)
+        with_inertia = any(p.inertia_e is not None for p in traj.payloads)
+        cols |= {k: rows[:, j] for j, k in enumerate(names[: 10 if with_inertia else 4])}
+    write_timeline(path, cols)

@@ -1,0 +1,163 @@
+"""Moment-Height Stability (thesis ch. 5, corrected formula of SPEC §4) on a timeline.
+
+Per sample and support-polygon edge i (point p_i -> p_{i+1}, unit direction a_i, in S_b)::
+
+    M_v_i = sum_k (p_k - p_i) x m_k (g - a_k)  +  (0 - p_i) x f_b  +  mu_b
+    M_i   = M_v_i . a_i                         (N m, > 0 stabilising)
+    alpha_i = I_i^(+1 if M_i > 0 else -1) * M_i
+    alpha = min_i alpha_i,  critical edge = argmin,  alpha_hat = alpha / alpha_nom
+
+where ``[f_b; mu_b] = X_b_0 (-f_base_0)`` is the arm's load on the platform (thesis 3.38) and
+k runs over the lower bodies.  Because M_i is affine in the base wrench, it is evaluated as
+``M = c + f_base_0 @ H.T`` with ``H[i] = -[p_i x a_i, a_i] X_b_0`` (the edge's Plücker line
+pulled back to S_0): one small matrix product for any number of samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from tipover.core.frames import wrench_transform
+from tipover.core.model.system import RobotSystem
+
+
+@dataclass(frozen=True)
+class EdgeMap:
+    """Affine map from base wrench to edge moments for one system.
+
+    H : (m, 6) N m per (N, N m) of f_base_0 (S_0)
+    c : (m,) N m   lower bodies' weight moments about each edge (standing platform)
+    inertia : (m,) kg m^2
+    total_weight : N   (arm + lower bodies) x g, to turn moments into distances
+    """
+
+    H: np.ndarray
+    c: np.ndarray
+    inertia: np.ndarray
+    total_weight: float
+
+
+def edge_map(system: RobotSystem, arm_mass: float) -> EdgeMap:
+    """Precompute the edge geometry of ``system`` for an arm of ``arm_mass`` kg."""
+    p = system.polygon_b
+    a = system.edge_unit_b
+    L = np.hstack([np.cross(p, a), a])  # (m, 6) Plücker rows: M_i = L_i . [f_b; mu_b]
+    H = -L @ wrench_transform(system.R_b_0, system.p_b_0)
+    c = lower_body_moments(system, None)[0]
+    weight = (arm_mass + system.lower_mass) * system.gravity
+    return EdgeMap(H, c, np.asarray(system.edge_inertia, dtype=float), weight)
+
+
+def lower_body_moments(system: RobotSystem, a_bodies_b: np.ndarray | None) -> np.ndarray:
+    """Moments of the lower bodies' weight and inertial forces about each edge.
+
+    a_bodies_b : (N, k, 3) m/s^2 accelerations of the lower bodies' COMs in S_b, or None for
+    a standing platform.  Returns (N, m) N m ((1, m) when None).
+    """
+    p, a = system.polygon_b, system.edge_unit_b
+    m_k, r_k = system.body_mass, system.body_com_b
+    if len(m_k) == 0:
+        return np.zeros((1, len(p)))
+    acc = np.zeros((1, len(m_k), 3)) if a_bodies_b is None else np.asarray(a_bodies_b, dtype=float)
+    force = m_k[None, :, None] * (system.g_b[None, None, :] - acc)  # (N, k, 3)
+    # sum_k ((r_k - p_i) x F_k) . a_i = (sum_k r_k x F_k) . a_i + (sum_k F_k) . (p_i x a_i)
+    moment_origin = np.cross(r_k[None], force).sum(axis=1)  # (N, 3)
+    f_sum = force.sum(axis=1)  # (N, 3)
+    return moment_origin @ a.T + f_sum @ np.cross(p, a).T
+
+
+def edge_moments(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = None) -> np.ndarray:
+    """Edge moments M (N, m), N m, from the base wrench (N, 6) in S_0.
+
+    lower : (N, m) lower-body moments (moving platform); default the standing ones in ``em``.
+    """
+    c = em.c if lower is None else lower
+    return f_base_0 @ em.H.T + c
+
+
+def mhs(M: np.ndarray, inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-edge and overall MHS measure.
+
+    Returns ``alpha_i`` (N, m), ``alpha`` (N,), ``critical`` (N,) 0-based edge index.
+    """
+    alpha_i = np.where(M > 0, M * inertia, M / inertia)
+    critical = np.argmin(alpha_i, axis=1)
+    alpha = np.take_along_axis(alpha_i, critical[:, None], axis=1)[:, 0]
+    return alpha_i, alpha, critical
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _mhs_kernel(f, H, c, inertia, mm_per_nm, M, alpha_i, alpha, crit, margin_mm):  # pragma: no cover
+    N, m = M.shape
+    stride = 1 if c.shape[0] > 1 else 0
+    for k in numba.prange(N):
+        best, arg = np.inf, 0
+        for i in range(m):
+            v = c[k * stride, i]
+            for j in range(6):
+                v += f[k, j] * H[i, j]
+            a = v * inertia[i] if v > 0 else v / inertia[i]
+            M[k, i] = v
+            alpha_i[k, i] = a
+            if a < best:
+                best, arg = a, i
+        alpha[k] = best
+        crit[k] = arg
+        margin_mm[k] = M[k, arg] * mm_per_nm
+
+
+@dataclass(frozen=True, eq=False)
+class MHSTimeline:
+    """M (N, m) N m, alpha_i (N, m), alpha (N,), critical (N,) 0-based edge, margin_mm (N,)."""
+
+    M: np.ndarray
+    alpha_i: np.ndarray
+    alpha: np.ndarray
+    critical: np.ndarray
+    margin_mm: np.ndarray
+
+
+def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = None) -> MHSTimeline:
+    """Edge moments and MHS in one compiled pass: the same numbers as :func:`edge_moments`
+    followed by :func:`mhs`, plus the margin of the critical edge in mm (M / total weight).
+
+    f_base_0 : (N, 6) base wrench in S_0; lower : (N, m) lower-body moments or None.
+    """
+    f = np.ascontiguousarray(f_base_0, dtype=np.float64)
+    N, m = f.shape[0], em.H.shape[0]
+    c = np.ascontiguousarray(np.atleast_2d(em.c if lower is None else lower), dtype=np.float64)
+    if c.shape not in ((1, m), (N, m)):
+        raise ValueError(f"expected `lower` of shape ({N}, {m}), got {c.shape}")
+    out = MHSTimeline(np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64), np.empty(N))
+    _mhs_kernel(
+        f,
+        np.ascontiguousarray(em.H),
+        c,
+        np.ascontiguousarray(em.inertia),
+        1000.0 / em.total_weight,
+        out.M,
+        out.alpha_i,
+        out.alpha,
+        out.critical,
+        out.margin_mm,
+    )
+    return out
+
+
+def unstable_intervals(t: np.ndarray, alpha: np.ndarray, critical: np.ndarray) -> list[dict[str, object]]:
+    """Runs of samples with alpha < 0: first and last unstable sample time (s) and the
+    critical edges (1-based) in the order they occur."""
+    bad = alpha < 0
+    if not bad.any():
+        return []
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], bad.view(np.int8), [0]))))
+    out = []
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        seq = critical[start:stop] + 1
+        change = np.concatenate(([True], seq[1:] != seq[:-1]))
+        ordered = [int(e) for e in seq[change]]
+        out.append({"t_start": float(t[start]), "t_end": float(t[stop - 1]), "edges": ordered})
+    return out

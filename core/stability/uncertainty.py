@@ -1,0 +1,152 @@
+"""Parameter uncertainty propagated exactly to the edge moments: a band on alpha_hat(t) and a
+probability of tipping per interval at risk.
+
+The spreads come with the parameter file (``ParameterSet.uncertainty``, :mod:`core.parameters.covariance`).
+
+**Propagation (exact).**  The base wrench is linear in the standard parameters and M is affine
+in the wrench, so ``Var M_i(t) = a_i(t)^T C_std a_i(t)`` with ``a_i = (H Y_std(t))_i``: one
+compiled pass over the samples (:mod:`core.stability.edge_variance`; grouped coordinates on a standing
+platform, standard ones when the platform moves).  Payloads and the lower bodies do not carry
+uncertainty, so they shift M and leave sigma alone.
+
+**Band and probability (approximations, stated).**  M_i(t) is Gaussian when the parameters
+are.  The band on alpha_hat takes each edge at ``M_i +- z sigma_i`` and the minimum over the
+edges (a per-edge band; alpha_nom held at its nominal value).  The probability of tipping in
+an interval is the largest single-sample, single-edge probability ``Phi(-M_i / sigma_i)``
+inside it: a lower bound of the probability that any sample tips, and close to it because
+neighbouring samples move together (the same parameters shift the whole timeline).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+
+from tipover.core.mechanics.kinematics import BaseMotion
+from tipover.core.model.system import RobotSystem
+from tipover.core.motion.trajectory import Trajectory
+from tipover.core.parameters.covariance import MSZ1_DEFAULT_REL, ParameterCovariance
+from tipover.core.parameters.parameter_set import ParameterSet
+from tipover.core.stability.edge_variance import covariance_factor, edge_moment_variance
+from tipover.core.stability.mhs import edge_map
+
+Z_BAND = 1.96
+"""Half-width of the band in sigmas (95 % per edge and sample)."""
+UNCERTAINTY_COLUMNS = ("alpha_hat_lo", "alpha_hat_hi", "p_tip")
+"""Timeline columns of a parameter set with spreads: the band on alpha_hat (1) at +-Z_BAND
+sigma, and the largest single-edge probability of tipping of the sample (1)."""
+
+
+def edge_moment_std(
+    system: RobotSystem,
+    params: ParameterSet,
+    traj: Trajectory,
+    cov: ParameterCovariance,
+    base: BaseMotion | None = None,
+) -> np.ndarray:
+    """Standard deviation of every edge moment, (N, m), N m (exact for the linear model).
+
+    base : motion of S_0 for a moving platform (:func:`core.mechanics.platform_motion.base_motion`).
+    """
+    H = edge_map(system, params.arm_mass).H
+    factor = covariance_factor(params.grouping, cov.std_covariance(), fixed_base=base is None)
+    return np.sqrt(edge_moment_variance(system, H, factor, traj.q, traj.qd, traj.qdd, base))
+
+
+@numba.njit(parallel=True, cache=True, nogil=True)
+def _band_kernel(M, sigma, inertia, alpha_nom, z, lo, hi, p_tip, worst):  # pragma: no cover
+    N, m = M.shape
+    for k in numba.prange(N):
+        a_lo, a_hi, ratio, arg = np.inf, np.inf, np.inf, 0
+        for i in range(m):
+            x, s = M[k, i], sigma[k, i]
+            u, v = x - z * s, x + z * s
+            a_lo = min(a_lo, u * inertia[i] if u > 0 else u / inertia[i])
+            a_hi = min(a_hi, v * inertia[i] if v > 0 else v / inertia[i])
+            # Phi(-x/s) is largest where x/s is smallest; s = 0: certain (inf or -inf)
+            rr = x / s if s > 0 else (np.inf if x >= 0 else -np.inf)
+            if rr < ratio:
+                ratio, arg = rr, i
+        lo[k], hi[k] = a_lo / alpha_nom, a_hi / alpha_nom
+        p_tip[k] = 0.5 * math.erfc(ratio / math.sqrt(2.0))
+        worst[k] = arg
+
+
+@dataclass(frozen=True, eq=False)
+class UncertaintyTimeline:
+    """Band and probabilities on the analysis timeline (N samples, m edges).
+
+    sigma_M : (N, m) N m; alpha_hat_lo, alpha_hat_hi : (N,) band at +-z sigma;
+    p_tip_sample : (N,) largest Phi(-M_i / sigma_i) over the edges, edge_worst : (N,) 0-based
+    edge of it; intervals : runs where the nominal alpha < 0 or the lower band < 0, each with
+    its probability of tipping.
+    """
+
+    sigma_M: np.ndarray
+    alpha_hat_lo: np.ndarray
+    alpha_hat_hi: np.ndarray
+    p_tip_sample: np.ndarray
+    edge_worst: np.ndarray
+    z: float
+    intervals: list[dict[str, Any]]
+    names: tuple[str, ...]
+    assumed: tuple[str, ...]
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The :data:`UNCERTAINTY_COLUMNS`."""
+        return dict(
+            zip(UNCERTAINTY_COLUMNS, (self.alpha_hat_lo, self.alpha_hat_hi, self.p_tip_sample), strict=True)
+        )
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "z": self.z,
+            "parameters": list(self.names),
+            "assumed_spread": {n: f"{MSZ1_DEFAULT_REL:.0%} of its value (1 sigma)" for n in self.assumed},
+            "min_alpha_hat_lo": float(self.alpha_hat_lo.min()),
+            "max_p_tip_sample": float(self.p_tip_sample.max()),
+            "intervals": self.intervals,
+            "approximation": "p_tip of an interval = max over its samples and edges of Phi(-M/sigma): "
+            "a lower bound of P(any sample tips), close to it for strongly correlated samples",
+        }
+
+
+def propagate(
+    system: RobotSystem,
+    params: ParameterSet,
+    traj: Trajectory,
+    M: np.ndarray,
+    alpha: np.ndarray,
+    alpha_nom: float,
+    cov: ParameterCovariance,
+    base: BaseMotion | None = None,
+    z: float = Z_BAND,
+) -> UncertaintyTimeline:
+    """Band on alpha_hat and probability of tipping for the edge moments ``M`` (N, m), N m,
+    and the MHS ``alpha`` (N,) of ``traj`` (with ``base``, the motion of S_0, when the
+    platform moves)."""
+    inertia = np.ascontiguousarray(edge_map(system, params.arm_mass).inertia, dtype=np.float64)
+    sigma = edge_moment_std(system, params, traj, cov, base)
+    N = len(alpha)
+    lo, hi, p_sample, worst = np.empty(N), np.empty(N), np.empty(N), np.empty(N, np.int64)
+    _band_kernel(np.ascontiguousarray(M), sigma, inertia, float(alpha_nom), float(z), lo, hi, p_sample, worst)
+    risky = (alpha < 0) | (lo < 0)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], risky.view(np.int8), [0]))))
+    intervals = []
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        k = start + int(np.argmax(p_sample[start:stop]))
+        intervals.append(
+            {
+                "t_start": float(traj.t[start]),
+                "t_end": float(traj.t[stop - 1]),
+                "nominally_unstable": bool((alpha[start:stop] < 0).any()),
+                "p_tip": float(p_sample[k]),
+                "t_worst": float(traj.t[k]),
+                "edge_worst": int(worst[k]) + 1,
+            }
+        )
+    return UncertaintyTimeline(sigma, lo, hi, p_sample, worst, z, intervals, cov.names, cov.assumed)
