@@ -3,18 +3,11 @@
 The blobs are Parquet, npz or the uploaded file: TOAST's default pglz compression made an
 upload five times slower (150 ms against 32 ms for a 2 MiB CSV, bench/bench_service.py) for
 little gain on float data.  SQLite has no such setting: nothing to do there.
-
-Revision ID: 0002
-Revises: 0001
-Create Date: 2026-12-14 23:05:00
 """
 
 from alembic import op
 
-revision = "0002"
-down_revision = "0001"
-branch_labels = None
-depends_on = None
+revision, down_revision = "0002", "0001"
 
 COLUMNS = (("trajectories", "original"), ("trajectories", "arrays"), ("analysis_results", "timeline"))
 

@@ -1,18 +1,11 @@
 """recorded 3D scenes of finished analyses
-
-Revision ID: 0003
-Revises: 0002
-Create Date: 2026-12-14 23:25:00
 """
 
 import sqlalchemy as sa
 
 from alembic import op
 
-revision = "0003"
-down_revision = "0002"
-branch_labels = None
-depends_on = None
+revision, down_revision = "0003", "0002"
 
 
 def upgrade() -> None:

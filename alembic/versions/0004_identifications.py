@@ -1,18 +1,11 @@
 """identification runs from force-torque logs (issue 7)
-
-Revision ID: 0004
-Revises: 0003
-Create Date: 2026-12-15 00:10:00
 """
 
 import sqlalchemy as sa
 
 from alembic import op
 
-revision = "0004"
-down_revision = "0003"
-branch_labels = None
-depends_on = None
+revision, down_revision = "0004", "0003"
 
 ID = sa.BigInteger().with_variant(sa.Integer(), "sqlite")
 

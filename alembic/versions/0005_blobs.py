@@ -4,10 +4,6 @@ Moves ``trajectories.original``, ``trajectories.arrays`` and ``analysis_results.
 into ``blobs`` (app/blobs.py); the rows name them by SHA-256 (``original_key``,
 ``arrays_key``, ``timeline_key``).  The downgrade copies the bytes back into the columns and
 leaves the files where they are.
-
-Revision ID: 0005
-Revises: 0004
-Create Date: 2026-12-15 02:00:00
 """
 
 import hashlib
@@ -18,10 +14,7 @@ import sqlalchemy as sa
 from alembic import op
 from tipover.app.blobs import blob_dir, read_file, write_file
 
-revision = "0005"
-down_revision = "0004"
-branch_labels = None
-depends_on = None
+revision, down_revision = "0005", "0004"
 
 ID = sa.BigInteger().with_variant(sa.Integer(), "sqlite")
 # (table, old bytes column, new key column)

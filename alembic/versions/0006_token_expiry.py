@@ -3,20 +3,13 @@
 Adds ``api_tokens.expires_at`` (nullable: tokens made before, and an admin's service tokens,
 never expire; a non-admin's token expires at most ``TIPOVER_TOKEN_MAX_DAYS`` after it was
 made).  The downgrade drops the column: every token then works until it is revoked.
-
-Revision ID: 0006
-Revises: 0005
-Create Date: 2026-12-16 21:00:00
 """
 
 import sqlalchemy as sa
 
 from alembic import op
 
-revision = "0006"
-down_revision = "0005"
-branch_labels = None
-depends_on = None
+revision, down_revision = "0006", "0005"
 
 
 def upgrade() -> None:
