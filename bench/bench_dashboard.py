@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,13 +30,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
-from bench_service import free_port  # noqa: E402
+
+from service_process import running_service  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 PASSWORD = "bench bench bench"
-
-
-TIPOVER = [sys.executable, "-m", "tipover.app.cli"]
 
 
 def trajectory_csv(samples: int) -> bytes:
@@ -100,31 +97,10 @@ def main() -> None:
     ap.add_argument("--samples", type=int, nargs="+", default=[100_000, 1_000_000])
     ap.add_argument("--repeats", type=int, default=5)
     a = ap.parse_args()
-    port = free_port()
-    base = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory() as data:
         env = os.environ | {"TIPOVER_DATA_DIR": data}
-        log = open(Path(data) / "server.log", "wb")
-        server = subprocess.Popen(
-            [*TIPOVER, "serve", "--port", str(port)],
-            env=env,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-        )
-        try:
-            for _ in range(600):
-                try:
-                    if httpx.get(base + "/api/v1/health", timeout=1).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
-            token = subprocess.run(
-                [*TIPOVER, "token", "create", "--role", "admin", "--name", "bench"],
-                env=env,
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout.strip()
+        with running_service(env, data, role="admin") as svc:
+            base, token = svc.base, svc.token
             c = httpx.Client(
                 base_url=base + "/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=600
             )
@@ -157,10 +133,6 @@ def main() -> None:
                         ):
                             series.append(value)
                 browser.close()
-        finally:
-            server.terminate()
-            server.wait(60)
-            log.close()
     ref = min(results[1000][0])
     print(
         f"### Dashboard ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, Chromium headless, 1366x768)\n"

@@ -44,7 +44,7 @@ import httpx
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_service import TIPOVER, free_port
+from service_process import running_service
 
 API = "/api/v1"
 
@@ -188,70 +188,37 @@ def main() -> None:
     ap.add_argument("--body-mb", type=float, default=190.0)
     ap.add_argument("--probe-ms", type=float, default=10.0)
     a = ap.parse_args()
-    port = free_port()
-    base = f"http://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory() as data:
         env = os.environ | {"TIPOVER_DATA_DIR": data, "TIPOVER_WORKERS": "1", "TIPOVER_LIVE_VIEWER": "0"}
         which = subprocess.run(
-            [sys.executable, "-c", "import app; print(app.__file__)"],
+            [sys.executable, "-c", "import tipover.app as app; print(app.__file__)"],
             env=env,
             cwd=data,
             capture_output=True,
             text=True,
         ).stdout.strip()
-        log_path = Path(data) / "server.log"
-        log = open(log_path, "wb")
-        server = subprocess.Popen(
-            [TIPOVER, "serve", "--port", str(port), "--log-level", "warning"],
-            env=env,
-            cwd=data,
-            stdout=log,
-            stderr=log,
-        )
         ctx = mp.get_context("spawn")
         stop, results = ctx.Event(), ctx.Queue()
-        prober = None
-        try:
-            for _ in range(600):
-                try:
-                    if httpx.get(f"{base}{API}/health", timeout=1).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
-            token = subprocess.run(
-                [TIPOVER, "token", "create", "--role", "editor", "--name", "bench"],
-                env=env,
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout.strip()
+        with running_service(env, data, args=("--log-level", "warning")) as svc:
+            base, pid = svc.base, svc.process.pid
             time.sleep(3)  # the demo analyses of the first start
             prober = ctx.Process(target=probe, args=(base, a.probe_ms / 1000, stop, results))
             prober.start()
-            time.sleep(1)
-            idle = Window("idle (probe alone)", start=time.monotonic())
-            time.sleep(3)
-            idle.end = time.monotonic()
-            windows = [idle]
-            if a.scenario in ("body", "both"):
-                windows.append(body_scenario(base, a.body_mb, server.pid))
-            if a.scenario in ("timeline", "both"):
-                windows += timeline_scenario(base, token, a.samples, a.formats.split(","), server.pid)
-            time.sleep(0.5)
-            stop.set()
+            try:
+                time.sleep(1)
+                idle = Window("idle (probe alone)", start=time.monotonic())
+                time.sleep(3)
+                idle.end = time.monotonic()
+                windows = [idle]
+                if a.scenario in ("body", "both"):
+                    windows.append(body_scenario(base, a.body_mb, pid))
+                if a.scenario in ("timeline", "both"):
+                    windows += timeline_scenario(base, svc.token, a.samples, a.formats.split(","), pid)
+                time.sleep(0.5)
+            finally:
+                stop.set()
             samples = results.get(timeout=600)
             prober.join(30)
-        except Exception:
-            sys.stderr.write(log_path.read_text()[-5000:])
-            raise
-        finally:
-            stop.set()
-            server.terminate()
-            try:
-                server.wait(60)
-            except subprocess.TimeoutExpired:
-                server.kill()
-            log.close()
     print(f"### Security ({time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores, sqlite, app from {which})\n")
     print(
         "| window | duration | size, rate | API RSS at start -> peak | `/health` p50 / p99 / max (probes) "

@@ -21,10 +21,8 @@ import argparse
 import asyncio
 import multiprocessing as mp
 import os
-import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from multiprocessing.synchronize import Event
@@ -32,17 +30,9 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+from service_process import running_service
 
 ROOT = Path(__file__).resolve().parents[1]
-TIPOVER = str(Path(sys.executable).with_name("tipover"))
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def trajectory_csv(samples: int, seed: int, positions_only: bool = False) -> bytes:
     """A 1 kHz CSV with t, q, q̇, q̈ at 9 digits (2.15 MiB for 10^4 samples), or t, q only
     (the engine derives q̇, q̈; 0.7 MiB)."""
@@ -139,51 +129,21 @@ async def run(
 
 def one_run(a: argparse.Namespace) -> dict[str, object]:
     """One fresh ``tipover serve`` (new data directory), the clients' burst, the server stopped."""
-    port = free_port()
     with tempfile.TemporaryDirectory() as data:
         env = os.environ | {"TIPOVER_DATA_DIR": data, "TIPOVER_WORKERS": str(a.workers)}
         if a.db == "postgres":
-            name = f"tipover_bench_{port}"
+            name = f"tipover_bench_{os.getpid()}"
             subprocess.run(
                 ["psql", "-h", "127.0.0.1", "-U", "postgres", "-qc", f"CREATE DATABASE {name}"], check=True
             )
             env["TIPOVER_DATABASE_URL"] = f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
-        log_path = Path(data) / "server.log"
-        log = open(log_path, "wb")  # closed with the server below
-        server = subprocess.Popen(
-            [TIPOVER, "serve", "--port", str(port), "--log-level", "warning"], env=env, stdout=log, stderr=log
-        )
         try:
-            base = f"http://127.0.0.1:{port}"
-            for _ in range(600):
-                try:
-                    if httpx.get(f"{base}/api/v1/health", timeout=1).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
-            token = subprocess.run(
-                [TIPOVER, "token", "create", "--role", "editor", "--name", "bench"],
-                env=env,
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout.strip()
-            time.sleep(3)  # let the demo analyses of the first start finish
-            try:
+            with running_service(env, data, args=("--log-level", "warning")) as svc:
+                time.sleep(3)  # let the demo analyses of the first start finish
                 res = asyncio.run(
-                    run(base, token, a.clients, a.samples, a.read_hz, a.preupload, a.positions_only)
+                    run(svc.base, svc.token, a.clients, a.samples, a.read_hz, a.preupload, a.positions_only)
                 )
-            except Exception:
-                sys.stderr.write(log_path.read_text()[-5000:])
-                raise
         finally:
-            server.terminate()
-            try:
-                server.wait(60)
-            except subprocess.TimeoutExpired:
-                print("warning: the server did not stop within 60 s of SIGTERM; killed", file=sys.stderr)
-                server.kill()
-            log.close()
             if a.db == "postgres":
                 subprocess.run(["psql", "-h", "127.0.0.1", "-U", "postgres", "-qc", f"DROP DATABASE {name}"])
     return res
