@@ -8,6 +8,17 @@ import pytest
 from tipover.core.model.system import RobotSystem, SystemSpec, load_system, system_from_spec
 from tipover.core.parameters.parameter_set import load_parameters
 
+THESIS_EXT_4_2 = {
+    "Jd1": 4.063,
+    "Jd2": -1.155,
+    "JxzR1": 1.139,
+    "JyzR1": 0.701,
+    "msxR1": -0.588,
+    "msR": -0.314,
+    "mR": 23.157,
+}
+"""The lab's kappa_ext guess (thesis Table 4.2): rotor inertias and the platform-side terms."""
+
 LYNX_POLYGON = [
     [-0.22262, -0.15116, -0.743],
     [-0.22262, 0.15116, -0.743],

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from tests.core.conftest import random_arm, random_std_params
+from tests.core.conftest import THESIS_EXT_4_2, random_arm, random_std_params
 from tipover.core.errors import InputError
 from tipover.core.frames import rot_x, rot_z
 from tipover.core.identification import synthetic
@@ -59,15 +59,7 @@ def thesis_prior(roberta, truth, reference):
     base = {n: float(kf[IDX[n]]) for n in WRENCH_NAMES_3_4[6:]} | {"JzzR1": float(kf[IDX["JzzR1"]]) + 4.063}
     base["JzzR2"] += 1.2
     base |= {f"JdR{i}": 0.5 for i in (3, 4, 5, 6)}
-    ext = {
-        "Jd1": 4.063,
-        "Jd2": -1.155,
-        "JxzR1": 1.139,
-        "JyzR1": 0.701,
-        "msxR1": -0.588,
-        "msR": -0.314,
-        "mR": 23.157,
-    }
+    ext = dict(THESIS_EXT_4_2)
     return parameters_from_dict(
         {"format": "thesis", "base": base, "ext": ext}, roberta, source="thesis prior"
     )
@@ -83,18 +75,18 @@ def ext_truth(roberta, truth) -> np.ndarray:
     return np.array([4.063, 1.2, *(kf[IDX[n]] for n in ("JxzR1", "JyzR1", "msxR1", "msR", "mR"))])
 
 
+def identify_periodic(roberta, prior, id_log, model: str):
+    """The offset log and the periodic identification log, averaged over periods."""
+    options = IdentifyOptions(model=model, processing=ProcessingOptions(period_s=PERIOD))
+    return identify(roberta, prior, offset_log(), [id_log], options)
+
+
 def _std_doc(p_std):
     return {"format": "standard", "links": np.asarray(p_std).tolist()}
 
 
 def test_full_model_recovers_truth_within_3_sigma_and_rmse_at_noise_floor(roberta, reference, truth, id_log):
-    res = identify(
-        roberta,
-        reference,
-        offset_log(),
-        [id_log],
-        IdentifyOptions(model="full", processing=ProcessingOptions(period_s=PERIOD)),
-    )
+    res = identify_periodic(roberta, reference, id_log, "full")
     k_true = reference.grouping.group(truth)
     z = (res.kappa - k_true) / np.sqrt(np.diag(res.cov_kappa))
     assert len(res.kappa) == 41
@@ -108,13 +100,7 @@ def test_full_model_recovers_truth_within_3_sigma_and_rmse_at_noise_floor(robert
 
 def test_thesis_pipeline_step_by_step(roberta, truth, thesis_prior, id_log):
     """Table 4.3 on synthetic data: before = kappa_f* (3.61), after = kappa_ext identified."""
-    res = identify(
-        roberta,
-        thesis_prior,
-        offset_log(),
-        [id_log],
-        IdentifyOptions(model="ext", processing=ProcessingOptions(period_s=PERIOD)),
-    )
+    res = identify_periodic(roberta, thesis_prior, id_log, "ext")
     t = res.logs[0].rmse
     before, after = np.array(list(t["before"].values())), np.array(list(t["after"].values()))
     m_R = truth[:, 9].sum()
@@ -147,13 +133,7 @@ def test_before_rmse_matches_the_symbolic_error(roberta, truth, thesis_prior, id
     )
     eps_s = eps @ SensorSpec().X_s_0.T
     expected = np.sqrt((eps_s**2).mean(axis=0) + NOISE**2)
-    res = identify(
-        roberta,
-        thesis_prior,
-        offset_log(),
-        [id_log],
-        IdentifyOptions(model="ext", processing=ProcessingOptions(period_s=PERIOD)),
-    )
+    res = identify_periodic(roberta, thesis_prior, id_log, "ext")
     np.testing.assert_allclose(list(res.logs[0].rmse["before"].values()), expected, rtol=0.03)
 
 

@@ -13,7 +13,7 @@ from tipover.core.parameters.grouping import WRENCH_NAMES_3_4
 from tipover.core.parameters.parameter_set import THESIS_BASE_NAMES, load_parameters, parameters_from_dict
 from tipover.core.presets.reference_model import document
 
-from .conftest import random_arm, random_std_params
+from .conftest import THESIS_EXT_4_2, random_arm, random_std_params
 
 
 def forms_of(P_std, roberta, jd=(4.063, -1.155, 0.3, 0.2, 0.1, 0.05)):
@@ -48,15 +48,7 @@ def test_three_forms_give_the_same_wrench(roberta):
 def test_thesis_form_conversion_as_spec_says(roberta):
     """Entries 1,2,4,5,6 from ext; 3 = JzzR1 - Jd1; 11 = JzzR2 - Jd2; the rest from base."""
     base = {k: float(i + 1) for i, k in enumerate(THESIS_BASE_NAMES)}
-    ext = {
-        "Jd1": 4.063,
-        "Jd2": -1.155,
-        "JxzR1": 1.139,
-        "JyzR1": 0.701,
-        "msxR1": -0.588,
-        "msR": -0.314,
-        "mR": 23.157,
-    }
+    ext = dict(THESIS_EXT_4_2)
     ps = parameters_from_dict({"format": "thesis", "base": base, "ext": ext}, roberta)
     g = ps.grouped_dict()
     assert [g[k] for k in ("JxzR1", "JyzR1", "msxR1", "msR", "mR")] == [1.139, 0.701, -0.588, -0.314, 23.157]
