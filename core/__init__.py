@@ -2,7 +2,7 @@
 
 Public API::
 
-    from core import load_system, load_parameters, read_trajectory, analyze
+    from tipover.core import load_system, load_parameters, read_trajectory, analyze
     system = load_system()                      # built-in Roberta P80.800 on Adept Lynx
     params = load_parameters(None, system)      # approximate reference parameters
     traj = read_trajectory("motion.csv", n_joints=system.n_joints, joint_names=system.joint_names)

@@ -92,7 +92,7 @@ def _triangular(
         A = np.einsum("ab,cbk->cak", sensor.X_s_0, Y)
         w = 1.0 / std_s[i]  # (c, 6)
         block = np.concatenate([A * w[:, :, None], (y_all[i] * w)[:, :, None]], axis=2).reshape(-1, k + 1)
-        R = np.linalg.qr(np.vstack([R, block]), mode="r")
+        R = np.asarray(np.linalg.qr(np.vstack([R, block]), mode="r"))  # mode "r": R alone
         Q += np.einsum("cak,ca->ka", A, w**2)
     if R.shape[0] < k + 1:
         raise InputError(f"too short: {use.size} usable samples for {k} parameters", source=proc.source)

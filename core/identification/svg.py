@@ -71,9 +71,9 @@ def line_plot(
         f'<text x="12" y="{top + ph / 2}" transform="rotate(-90 12 {top + ph / 2})" '
         f'text-anchor="middle">{escape(ylabel)}</text>'
     )
-    for i, (label, x, y) in enumerate(series):
-        step = max(1, len(x) // MAX_POINTS)
-        px, py = X(np.asarray(x)[::step]), Y(np.asarray(y)[::step])
+    for i, (label, x_i, y_i) in enumerate(series):
+        step = max(1, len(x_i) // MAX_POINTS)
+        px, py = X(np.asarray(x_i)[::step]), Y(np.asarray(y_i)[::step])
         pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(px, py, strict=True) if np.isfinite(b))
         color = COLORS[i % len(COLORS)]
         out.append(f'<polyline fill="none" stroke="{color}" stroke-width="1" points="{pts}"/>')

@@ -414,7 +414,8 @@ def sample_program(system: RobotSystem, data: dict[str, Any], source: str = "pro
     platform = None
     if any(isinstance(m, PlatformMove) for m in prog.moves):
         platform = PlatformPath("pose", np.concatenate([poses[0]] + [p[1:] for p in poses[1:]]), source)
-    traj = _to_trajectory(t, *cols, system, prog.name or source, platform, payloads)
+    q, qd, qdd = cols
+    traj = _to_trajectory(t, q, qd, qdd, system, prog.name or source, platform, payloads)
     return SampledProgram(traj, segments, np.array(waypoints), events)
 
 

@@ -109,7 +109,7 @@ def make_payload(
                 hint="principal moments must be >= 0 and each at most the sum of the other two",
                 **where,
             )
-        inertia = tuple(tuple(float(x) for x in row) for row in I_e)
+        inertia = tuple((float(row[0]), float(row[1]), float(row[2])) for row in I_e)
     com = (float(com_e[0]), float(com_e[1]), float(com_e[2]))
     return Payload(float(mass), com, inertia, float(t_grasp), release)
 
@@ -204,7 +204,7 @@ def payloads_from_columns(
     starts = np.flatnonzero(change)
     stops = np.append(starts[1:], len(t))
     out = []
-    for start, stop in zip(starts, stops, strict=True):
+    for start, stop in zip(starts.tolist(), stops.tolist(), strict=True):
         if not held[start]:
             continue
         r = rows[start]

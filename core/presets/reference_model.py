@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ def standard_parameters() -> np.ndarray:
     return np.array(rows)
 
 
-def document() -> dict[str, object]:
+def document() -> dict[str, Any]:
     p = standard_parameters()
     assert abs(p[:, 9].sum() - TOTAL_MASS) < 1e-12
     return {
@@ -63,8 +64,8 @@ def document() -> dict[str, object]:
 if __name__ == "__main__":
     out = Path(__file__).with_name("roberta_reference_params.json")
     doc = document()
-    links = doc.pop("links")
+    links: list[list[float]] = doc.pop("links")
     text = json.dumps(doc, indent=1)[:-2]  # reopen the object to append the rows, one per line
-    rows = ",\n  ".join(json.dumps(row) for row in links)  # type: ignore[union-attr]
+    rows = ",\n  ".join(json.dumps(row) for row in links)
     out.write_text(f'{text},\n "links": [\n  {rows}\n ]\n}}\n')
     print(f"wrote {out}")
