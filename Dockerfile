@@ -1,28 +1,35 @@
 # Tipover Review: API + workers. Multi-stage, slim, non-root, with a health check.
+# The image holds no source tree: the wheel (the package `tipover` with its dashboard, npm
+# libraries and migrations inside) installed, not editable, into /opt/venv.
 FROM node:20-slim AS dashboard
 WORKDIR /static
 COPY static/package.json static/package-lock.json ./
-RUN npm ci --no-audit --no-fund
-COPY static ./
+RUN npm ci --ignore-scripts --no-audit --no-fund
 
 FROM python:3.11-slim AS build
 WORKDIR /src
-COPY pyproject.toml README.md ./
+COPY pyproject.toml setup.py MANIFEST.in README.md ./
+COPY alembic ./alembic
 COPY core ./core
 COPY app ./app
-RUN python -m venv /opt/venv && /opt/venv/bin/pip install --no-cache-dir .
+COPY static ./static
+# the npm libraries from the node stage; the stamp tells setup.py they are installed (no npm here)
+COPY --from=dashboard /static/node_modules ./static/node_modules
+RUN touch static/node_modules/.installed \
+ && pip wheel --no-cache-dir --no-deps --wheel-dir /wheels . \
+ && python -m venv /opt/venv \
+ && /opt/venv/bin/pip install --no-cache-dir /wheels/*.whl
 
 FROM python:3.11-slim
 RUN useradd --create-home --uid 10001 tipover
 COPY --from=build /opt/venv /opt/venv
-COPY --from=dashboard /static /opt/tipover/static
+# numba's compiled kernels are cached in NUMBA_CACHE_DIR (site-packages is read-only for the user)
 ENV PATH=/opt/venv/bin:$PATH \
     TIPOVER_DATA_DIR=/data \
-    TIPOVER_STATIC_DIR=/opt/tipover/static \
     NUMBA_CACHE_DIR=/tmp/numba
 RUN mkdir /data && chown tipover /data
 USER tipover
-WORKDIR /opt/tipover
+WORKDIR /home/tipover
 EXPOSE 8000
 HEALTHCHECK --interval=15s --timeout=3s --retries=3 \
     CMD python -c "import urllib.request,sys; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health').status != 200)"

@@ -23,17 +23,33 @@ FOLDERS = {
     "tipover.static": "static",
     "tipover.alembic": "alembic",
 }
-# the npm libraries the dashboard serves (app/web/routes.py `vendor_dirs`); nothing else of node_modules
-NPM_FILES = ["node_modules/uplot/dist/*", "node_modules/uplot/LICENSE"] + [
-    f"node_modules/swagger-ui-dist/{name}"
-    for name in (
+# The npm libraries' files the dashboard loads (app/web/routes.py `vendor` maps their URLs;
+# static/index.html and static/api-docs.html reference them), with their licence files;
+# nothing else of node_modules (source maps, ES/CJS builds, other libraries: ~15 MB).
+NPM_FILES = {
+    "uplot": ["dist/uPlot.iife.min.js", "dist/uPlot.min.css", "LICENSE"],
+    "swagger-ui-dist": [
         "swagger-ui-bundle.js",
         "swagger-ui.css",
         "favicon-32x32.png",
-        "favicon-16x16.png",
         "LICENSE",
-    )
-]
+        "NOTICE",
+        "swagger-ui-bundle.js.LICENSE.txt",  # the bundle's third-party licences (its first line)
+    ],
+}
+# what the wheel carries besides the Python modules: data of the package that uses it
+PACKAGE_DATA = {
+    "tipover.core.presets": ["*.json", "examples/*"],
+    "tipover.alembic": ["script.py.mako"],
+    # the dashboard's own files (not js/tests, not the package.json files: Node's, not the browser's)
+    "tipover.static": [
+        "*.html",
+        "css/*.css",
+        "js/*.js",
+        "js/pages/*.js",
+        *(f"node_modules/{lib}/{name}" for lib, names in NPM_FILES.items() for name in names),
+    ],
+}
 
 
 def packages() -> list[str]:
@@ -45,23 +61,38 @@ def packages() -> list[str]:
 
 def install_npm_libraries() -> None:
     """``npm ci`` in static/ unless the locked libraries are already there (a checkout set up
-    by ``make``); a build without Node.js and without them fails here, saying so."""
-    stamp = ROOT / "static" / "node_modules" / ".installed"
-    if stamp.exists() and stamp.stat().st_mtime >= (ROOT / "static" / "package-lock.json").stat().st_mtime:
-        return
-    npm = shutil.which("npm")
-    if npm is None:
+    by ``make``); a build without Node.js and without them fails here, saying so, and so does
+    one whose node_modules lacks a file the dashboard loads (package_data would skip it)."""
+    static = ROOT / "static"
+    stamp = static / "node_modules" / ".installed"
+    if not (stamp.exists() and stamp.stat().st_mtime >= (static / "package-lock.json").stat().st_mtime):
+        npm = shutil.which("npm")
+        if npm is None:
+            raise SystemExit(
+                "building tipover-review needs npm (Node.js 20) to install the dashboard's libraries "
+                "(npm ci --prefix static)"
+            )
+        # --ignore-scripts: the two libraries are plain files; no install script needs to run
+        cmd = [npm, "ci", "--prefix", str(static), "--ignore-scripts", "--no-audit", "--no-fund"]
+        subprocess.run([*cmd, "--loglevel=error"], check=True)
+        stamp.touch()
+    missing = [
+        f"static/node_modules/{lib}/{name}"
+        for lib, names in NPM_FILES.items()
+        for name in names
+        if not (static / "node_modules" / lib / name).is_file()
+    ]
+    if missing:
         raise SystemExit(
-            "building tipover-review needs npm (Node.js 20) to install the dashboard's libraries"
+            f"the dashboard's npm files are missing after npm ci: {', '.join(missing)} "
+            "(static/package-lock.json and setup.py's NPM_FILES disagree)"
         )
-    subprocess.run(
-        [npm, "ci", "--prefix", str(ROOT / "static"), "--no-audit", "--no-fund", "--loglevel=error"],
-        check=True,
-    )
-    stamp.touch()
 
 
 class BuildPy(build_py):
+    """Installs the npm libraries before the package data is collected (not for an editable
+    install: that serves the checkout's static/, which ``make`` sets up)."""
+
     def run(self) -> None:
         if not self.editable_mode:
             install_npm_libraries()
@@ -71,10 +102,8 @@ class BuildPy(build_py):
 setup(
     package_dir=FOLDERS,
     packages=packages(),
-    package_data={
-        "tipover.core.presets": ["*.json", "examples/*"],
-        "tipover.alembic": ["script.py.mako"],
-        "tipover.static": ["*.html", "css/*.css", "js/*.js", "js/package.json", "js/pages/*.js", *NPM_FILES],
-    },
+    # only PACKAGE_DATA: MANIFEST.in says what the sdist holds (package.json, the lock), not the wheel
+    include_package_data=False,
+    package_data=PACKAGE_DATA,
     cmdclass={"build_py": BuildPy},
 )

@@ -3,6 +3,10 @@
 
 The dashboard is one HTML shell whose script routes by path; every page path below answers
 that shell, so a bookmarked or reloaded URL works.  Nothing here is fetched from a CDN.
+
+``static/`` is the checkout's folder or, installed, the package ``tipover.static`` (the wheel
+carries the dashboard's files and the npm files it loads: setup.py).  A file that is not
+there, or a whole folder, answers 404, never 500.
 """
 
 from __future__ import annotations
@@ -15,11 +19,12 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.datastructures import QueryParams
 
-from tipover.app.errors import BadRequest
+from tipover.app.errors import BadRequest, NotFound
 from tipover.app.security import Reader
 from tipover.app.web import viser_client
 
-REPO_STATIC = Path(__file__).resolve().parents[2] / "static"  # a checkout (editable install)
+# the checkout's static/ (app/web/ -> static/) or, installed, tipover/static (tipover/app/web/ -> ...)
+REPO_STATIC = Path(__file__).resolve().parents[2] / "static"
 PAGES = (
     "/",
     "/login",
@@ -40,7 +45,7 @@ PAGES = (
 
 
 def static_dir(configured: Path | None) -> Path:
-    """``TIPOVER_STATIC_DIR``, else the checkout's ``static/``."""
+    """``TIPOVER_STATIC_DIR``, else the checkout's ``static/`` (the installed package's)."""
     return configured if configured is not None else REPO_STATIC
 
 
@@ -61,6 +66,20 @@ def missing_assets(static: Path) -> list[str]:
         libs["swagger-ui"] / "swagger-ui-bundle.js",
     ]
     return [str(p) for p in need if not p.is_file()]
+
+
+def assets_advice(static: Path) -> str:
+    """How to get the missing front-end files, for the start-up warning: a checkout installs
+    them with npm, an installed package's wheel carries them (if not, it was built wrongly),
+    and a ``TIPOVER_STATIC_DIR`` must hold a copy of static/ with its node_modules."""
+    if static != REPO_STATIC:
+        return (
+            f"TIPOVER_STATIC_DIR={static} must hold the dashboard (static/ with its node_modules); "
+            "unset it to serve the installed package's own"
+        )
+    if (static.parent / "setup.py").is_file():  # a checkout
+        return "run `make serve`, or `npm ci --prefix static`"
+    return "reinstall tipover-review from a wheel or `pip install .` (the build installs them with npm)"
 
 
 # what /viser/ plays: a stored recording of ours, nothing else (no ?websocket=, no other URL)
@@ -86,20 +105,38 @@ def check_viser_query(query: QueryParams) -> str:
     return path
 
 
+class Assets(StaticFiles):
+    """Starlette's StaticFiles, except that a directory which is not there (no ``npm ci`` yet, a
+    wrong ``TIPOVER_STATIC_DIR``) is a 404 for each of its files like any missing file, instead
+    of a RuntimeError (a 500) on every request."""
+
+    async def check_config(self) -> None:
+        return None
+
+
+def page_file(path: Path) -> FileResponse:
+    """One of the dashboard's HTML files, or a 404 saying which file is missing."""
+    if not path.is_file():
+        raise NotFound(f"the dashboard is not installed here: {path} is missing (the API works without it)")
+    return FileResponse(path, headers={"Cache-Control": "no-cache"})
+
+
 def mount_dashboard(app: FastAPI, static: Path) -> None:
     pages = APIRouter(include_in_schema=False)
+    index = static / "index.html"
 
     def shell() -> FileResponse:
-        return FileResponse(static / "index.html", headers={"Cache-Control": "no-cache"})
+        return page_file(index)
 
     for path in PAGES:
         pages.add_api_route(path, shell, methods=["GET"])
-    app.state.dashboard_shell = static / "index.html"  # also the 404 page of unknown addresses
+    # also the 404 page of unknown addresses (app/errors.py), when there is one
+    app.state.dashboard_shell = index if index.is_file() else None
 
     @pages.get("/api/v1/docs")
     def api_docs() -> FileResponse:
         """The API's interactive documentation (Swagger UI, from npm; public like the spec)."""
-        return FileResponse(static / "api-docs.html", headers={"Cache-Control": "no-cache"})
+        return page_file(static / "api-docs.html")
 
     @pages.get("/viser/")
     def viser_page(request: Request, _: Reader) -> HTMLResponse:
@@ -119,6 +156,5 @@ def mount_dashboard(app: FastAPI, static: Path) -> None:
 
     app.include_router(pages)
     for name, path in vendor(static).items():
-        files = StaticFiles(directory=path, check_dir=False)
-        app.mount(f"/static/vendor/{name}", files, name=f"vendor-{name}")
-    app.mount("/static", StaticFiles(directory=static, check_dir=False), name="static")
+        app.mount(f"/static/vendor/{name}", Assets(directory=path, check_dir=False), name=f"vendor-{name}")
+    app.mount("/static", Assets(directory=static, check_dir=False), name="static")
