@@ -7,6 +7,8 @@ service maps it to a 422 problem+json with the same fields.
 
 from __future__ import annotations
 
+import re
+
 
 class InputError(ValueError):
     """A problem with user input, located as precisely as we can.
@@ -47,14 +49,17 @@ class InputError(ValueError):
         return (_rebuild, (self.message, self.to_dict()))
 
     def location(self) -> str:
+        """``source, line N, column 'c', field f``: the parts that are set, less a column or
+        field the message already names (``unknown column 'q33'`` needs no ``column 'q33'``
+        before it)."""
         parts = []
         if self.source:
             parts.append(self.source)
         if self.row is not None:
             parts.append(f"line {self.row}")
-        if self.column is not None:
+        if self.column is not None and repr(self.column) not in self.message:
             parts.append(f"column {self.column!r}")
-        if self.field is not None:
+        if self.field is not None and not _names(self.message, self.field):
             parts.append(f"field {self.field}")
         return ", ".join(parts)
 
@@ -79,6 +84,12 @@ class InputError(ValueError):
             }.items()
             if v is not None
         }
+
+
+def _names(message: str, field: str) -> bool:
+    """Whether ``message`` names ``field`` as a whole (``std`` in "std must be an object", not
+    ``t`` in "the time")."""
+    return re.search(rf"(?<![\w.\[]){re.escape(field)}(?![\w.\[])", message) is not None
 
 
 def _rebuild(message: str, fields: dict[str, object]) -> InputError:

@@ -20,6 +20,9 @@ import pyarrow.csv as pacsv
 
 from tipover.core.errors import InputError
 from tipover.core.model.payload import CSV_COLUMNS as PAYLOAD_CSV_COLUMNS
+from tipover.core.model.payload import CSV_COM as PAYLOAD_COM
+from tipover.core.model.payload import CSV_INERTIA as PAYLOAD_INERTIA
+from tipover.core.model.payload import CSV_MASS as PAYLOAD_MASS
 from tipover.core.model.payload import payloads_from_columns
 from tipover.core.motion.platform_path import CSV_COLUMNS as PLATFORM_CSV_COLUMNS
 from tipover.core.motion.platform_path import platform_from_columns
@@ -159,14 +162,16 @@ def _parse_header(line: bytes, line_no: int, source: str) -> list[str]:
 def _csv_columns(names: list[str], n_joints: int, source: str, line: int) -> dict[tuple[str, int], _Column]:
     """Check the header names; map (quantity, joint) to its column."""
     accepted = (
-        f"accepted: t, q1..q{n_joints}, qd1..qd{n_joints}, qdd1..qdd{n_joints}, each q/qd/qdd "
-        "name optionally ending in _deg for degrees; platform x,y,phi or v,omega or "
-        "theta_l,theta_r; payload_mass, payload_x.. (see core/payload.py)"
+        f"accepted: t, q1..q{n_joints}, qd1..qd{n_joints}, qdd1..qdd{n_joints} (s; rad, rad/s, "
+        "rad/s^2, or degrees with a _deg suffix); the platform path as x,y,phi (m, rad) or "
+        "v,omega (m/s, rad/s) or theta_l,theta_r (wheel angles, rad); a held payload as "
+        f"{PAYLOAD_MASS} (kg, 0: none), {','.join(PAYLOAD_COM)} (its COM in the flange frame, m) "
+        f"and optionally {','.join(PAYLOAD_INERTIA)} (kg m^2 about the COM)"
     )
     columns: dict[tuple[str, int], _Column] = {}
     seen: set[str] = set()
     for index, name in enumerate(names):
-        where = {"source": source, "row": line, "column": name}
+        where: dict[str, Any] = {"source": source, "row": line, "column": name}
         if not name:
             raise InputError(
                 f"header column {index + 1} has no name",
@@ -188,7 +193,9 @@ def _csv_columns(names: list[str], n_joints: int, source: str, line: int) -> dic
             quantity, number, deg = match.groups()
             if int(number) > n_joints:
                 raise InputError(
-                    f"column {name!r}: the system has {n_joints} joints ({quantity}1..{quantity}{n_joints})",
+                    f"{name!r} is for joint {int(number)}, but the system has {n_joints} joints "
+                    f"({quantity}1..{quantity}{n_joints})",
+                    hint="remove the column, or analyse it with the system it was recorded for",
                     **where,
                 )
             column = _Column(name, quantity, int(number) - 1, deg is not None)
