@@ -30,7 +30,8 @@ def advise(
     """The advice document and the speed advice.
 
     Document keys: the contract (``min_time_scale``, ``safe_duration_s``,
-    ``time_scale_binding``, ``max_payload_kg``, ``payload_binding``), the sections ``speed``,
+    ``time_scale_binding``, ``max_payload_kg``, ``payload_binding``; ``payload_reason``: why
+    ``max_payload_kg`` is null, else null), the sections ``speed``,
     ``payload``, ``analysis``, ``criteria`` and, when the parameters carry spreads,
     ``uncertainty``, and ``warnings``.  payload_com : COM of the advised payload in S_e, m.
     """
@@ -42,6 +43,7 @@ def advise(
         "safe_duration_s": speed.to_dict()["safe_duration_s"],
         "time_scale_binding": speed.binding,
         "max_payload_kg": payload.to_dict()["max_payload_kg"],
+        "payload_reason": payload.reason,
         "payload_binding": payload.binding,
         "speed": speed.to_dict(),
         "payload": payload.to_dict(),

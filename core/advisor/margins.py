@@ -44,6 +44,13 @@ class Margin:
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "value": self.value, "unit": MARGIN_UNITS[self.kind]}
 
+    def describe(self) -> str:
+        """The margin in words, e.g. ``alpha_hat >= 0.1`` or ``edge moments >= 5 N m``."""
+        if self.kind == "alpha_hat":
+            return f"alpha_hat >= {self.value:g}"
+        unit = "N m" if self.kind == "moment" else "mm x total weight"
+        return f"every edge moment >= {self.value:g} {unit}"
+
 
 def alpha_to_moment(alpha: np.ndarray | float, inertia: np.ndarray) -> np.ndarray:
     """Inverse of the MHS map ``alpha_i = I_i^(+-1) M_i`` (SPEC §4): (m,) N m."""

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from tipover.core.advisor.margins import Margin, _binding, _opt, affine_window, required_moments
+from tipover.core.advisor.margins import Margin, Window, _binding, _opt, affine_window, required_moments
 from tipover.core.errors import InputError
 from tipover.core.mechanics.dynamics import base_wrench
 from tipover.core.mechanics.payload_wrench import payload_wrench
@@ -29,6 +29,7 @@ class PayloadAdvice:
     max_payload_kg : None when no mass is safe; ``inf`` when no mass reduces the margin.
     min_payload_kg : > 0 only when the motion needs a payload (a counterweight) to be safe.
     binding : {"t" s, "edge" 1-based} of the sample that sets the maximum.
+    reason : why there is no finite maximum, in words (None when there is one).
     """
 
     max_payload_kg: float | None
@@ -39,11 +40,15 @@ class PayloadAdvice:
     com_e: tuple[float, float, float]
     alpha_nom: float
     margin: Margin
+    reason: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON-ready; ``max_payload_kg`` is null both when no mass is safe and when any is
+        (``unbounded``), and ``reason`` says which and why."""
         mx = self.max_payload_kg
         return {
             "max_payload_kg": _opt(mx),
+            "reason": self.reason,
             "unbounded": mx is not None and bool(np.isinf(mx)),
             "min_payload_kg": float(self.min_payload_kg),
             "binding": self.binding,
@@ -105,24 +110,51 @@ def advise_payload(
     per_kg = margin.value * 1e-3 * system.gravity if margin.kind == "mm" else 0.0
     w = affine_window(M0 - R, dM - per_kg)
     vio = _binding(traj.t, w.blocked) if w.blocked is not None else None
+    hi, lo = _binding(traj.t, w.arg_hi), _binding(traj.t, w.arg_lo)
+    slope = float((dM - per_kg)[w.blocked]) if w.blocked is not None else 0.0
+    reason = _reason(margin, w, slope, vio, lo, hi)
+    com_e = (float(com[0]), float(com[1]), float(com[2]))
     if not w.feasible:
-        return PayloadAdvice(
-            None,
-            w.lo if np.isfinite(w.lo) else 0.0,
-            _binding(traj.t, w.arg_hi),
-            _binding(traj.t, w.arg_lo),
-            vio,
-            tuple(map(float, com)),
-            a_nom,
-            margin,
+        lowest = w.lo if np.isfinite(w.lo) else 0.0
+        return PayloadAdvice(None, lowest, hi, lo, vio, com_e, a_nom, margin, reason)
+    return PayloadAdvice(w.hi, w.lo, hi, lo, None, com_e, a_nom, margin, reason)
+
+
+def _at(b: dict[str, Any]) -> str:
+    return f"at t = {b['t']:.4g} s on edge e{b['edge']}"
+
+
+def _reason(
+    margin: Margin,
+    w: Window,
+    slope: float,
+    violation: dict[str, Any] | None,
+    lo_at: dict[str, Any],
+    hi_at: dict[str, Any],
+) -> str | None:
+    """Why there is no finite heaviest payload (None when there is one): the motion breaks the
+    margin empty-handed where a payload cannot help (``violation``; ``slope``: the change of the
+    margin's moment there per kg), the counterweight it needs is heavier than what another
+    sample and edge bear, or no mass lowers the margin at all."""
+    m = margin.describe()
+    if violation is not None:
+        fails = "tips" if margin.value == 0.0 else f"breaks the margin ({m})"
+        effect = "does not change that" if slope == 0.0 else "only makes that worse"
+        return (
+            f"no payload is safe: without any payload the motion already {fails} {_at(violation)}, "
+            f"and a payload at the flange {effect}"
         )
-    return PayloadAdvice(
-        w.hi,
-        w.lo,
-        _binding(traj.t, w.arg_hi),
-        _binding(traj.t, w.arg_lo),
-        None,
-        tuple(map(float, com)),
-        a_nom,
-        margin,
-    )
+    if w.lo > w.hi:
+        return (
+            f"no payload is safe: keeping the margin ({m}) {_at(lo_at)} takes at least "
+            f"{w.lo:.4g} kg at the flange (a counterweight), but more than {w.hi:.4g} kg breaks it "
+            f"{_at(hi_at)}"
+        )
+    if np.isinf(w.hi):
+        rest = (
+            f"any mass from {w.lo:.4g} kg up is safe (less breaks it {_at(lo_at)})"
+            if w.lo > 0
+            else "any mass is safe"
+        )
+        return f"no payload at the flange brings the motion closer to its margin ({m}): {rest}"
+    return None

@@ -8,8 +8,9 @@ TRAJECTORY is a sampled trajectory (CSV or ROS 2 JSON, as for ``analyze``) or a 
 program / Fourier trajectory JSON (:mod:`core.mechanics.programs`, ``"format": "program" | "fourier"``).
 Prints one JSON object; its top-level keys ``min_time_scale``, ``safe_duration_s``,
 ``time_scale_binding`` {t, edge}, ``max_payload_kg`` and ``payload_binding`` {t, edge} are the
-contract (docs/advisor.md); the sections ``speed``, ``payload``, ``analysis``, ``criteria``,
-``uncertainty`` and ``program`` hold the details.  Bad input: exit code 2, one line on stderr.
+contract (docs/advisor.md), ``payload_reason`` says why ``max_payload_kg`` is null (also on
+stderr); the sections ``speed``, ``payload``, ``analysis``, ``criteria``, ``uncertainty`` and
+``program`` hold the details.  Bad input: exit code 2, one line on stderr.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ def _com(text: str) -> tuple[float, float, float]:
     return x, y, z
 
 
-def add_advise_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_advise_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """The ``advise`` subcommand."""
     a = sub.add_parser("advise", help="fastest safe speed and heaviest safe payload of a motion")
     a.add_argument("trajectory", help="trajectory (CSV, ROS 2 JSON) or motion program / Fourier JSON")
@@ -119,6 +120,8 @@ def advise_command(args: argparse.Namespace) -> int:
             }
     out["warnings"] = warnings
     print(json.dumps(out, indent=2))
+    if out["max_payload_kg"] is None and out["payload_reason"]:
+        print(f"max_payload_kg is null: {out['payload_reason']}", file=sys.stderr)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     return 0

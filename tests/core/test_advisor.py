@@ -174,10 +174,31 @@ def test_payload_matches_bisection_on_the_full_engine(roberta, reference, margin
     assert engine_margin(roberta, heavy, traj, margin, a_nom) == pytest.approx(margin.value, abs=1e-9)
 
 
-def test_payload_on_a_motion_that_already_tips_is_null(roberta, reference):
+def test_payload_on_a_motion_that_already_tips_is_null_and_says_why(roberta, reference):
     adv = advise_payload(roberta, reference, quintic_q1(0.3), (0.0, 0.0, 0.1))
     assert adv.max_payload_kg is None and adv.violation is not None
-    assert adv.to_dict()["max_payload_kg"] is None
+    doc = adv.to_dict()
+    assert doc["max_payload_kg"] is None and doc["reason"] == adv.reason
+    v = adv.violation
+    assert adv.reason.startswith("no payload is safe: without any payload the motion already tips")
+    assert f"at t = {v['t']:.4g} s on edge e{v['edge']}" in adv.reason
+    margin = advise_payload(roberta, reference, quintic_q1(0.3), (0.0, 0.0, 0.1), Margin("mm", 5.0))
+    assert "breaks the margin (every edge moment >= 5 mm x total weight) at t = " in margin.reason
+
+
+def test_payload_reason_is_null_with_a_maximum_and_says_when_any_mass_is_safe(roberta, reference):
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.zeros(6)
+    traj = from_arrays(t, np.tile(q, (11, 1)), np.zeros((11, 6)), np.zeros((11, 6)))
+    adv = advise_payload(roberta, reference, traj, (0.0, 0.0, 0.0))
+    assert adv.max_payload_kg > 0 and adv.reason is None and adv.to_dict()["reason"] is None
+    # a payload whose COM hangs over the middle of the support polygon: it only steadies
+    R, p = forward_kinematics(roberta, q[None])
+    R_be, p_be = roberta.R_b_0 @ R[0, -1], roberta.R_b_0 @ p[0, -1] + roberta.p_b_0
+    centre = np.append(roberta.polygon_b[:, :2].mean(axis=0), p_be[2])
+    adv = advise_payload(roberta, reference, traj, tuple(R_be.T @ (centre - p_be)))
+    assert adv.max_payload_kg == np.inf and adv.to_dict()["unbounded"]
+    assert adv.to_dict()["max_payload_kg"] is None and adv.reason.endswith("any mass is safe")
 
 
 def run_advise(*args):
@@ -198,6 +219,8 @@ def test_cli_advise_prints_the_contract_and_writes_a_safe_retimed_file(tmp_path,
     assert doc["safe_duration_s"] == pytest.approx(adv.safe_duration_s, rel=1e-12)
     assert doc["time_scale_binding"] == adv.binding
     assert doc["max_payload_kg"] is None and doc["payload"]["violation"] is not None  # tips as given
+    assert doc["payload_reason"] == doc["payload"]["reason"] and "no payload is safe" in doc["payload_reason"]
+    assert f"max_payload_kg is null: {doc['payload_reason']}" in r.stderr.splitlines()
     assert set(doc["criteria"]["criteria"]) == {"mhs", "force_angle", "zmp"}
     res = analyze(roberta, reference, read_trajectory(out, n_joints=6))
     assert res.M.min() / (res.summary["total_mass_kg"] * roberta.gravity) * 1e3 >= 5.0
@@ -222,6 +245,7 @@ def test_cli_advise_takes_a_program_and_uncertain_parameters(tmp_path, reference
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["max_payload_kg"] > 0 and doc["payload_binding"]["edge"] in range(1, 7)
+    assert doc["payload_reason"] is None and "max_payload_kg" not in r.stderr
     assert doc["min_time_scale"] < 1 and doc["analysis"]["verdict"] == "stable"
     assert [s["type"] for s in doc["program"]["segments"]] == ["ptp", "wait"]
     assert doc["uncertainty"]["parameters"] == ["mR", "msz1"]
