@@ -25,7 +25,7 @@ TRAJECTORY_SUFFIXES = (".csv", ".json")
 """What ``TRAJECTORY`` may end with (any case): the format comes from it."""
 
 
-def add_analyze_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_analyze_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """The ``analyze`` subcommand (the service's CLI adds it to its own parser)."""
     a = sub.add_parser("analyze", help="base wrench and MHS timeline, standing or moving platform")
     a.add_argument(

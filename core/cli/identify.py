@@ -21,7 +21,7 @@ from typing import Any
 from tipover.core.cli.arguments import check_suffix, positive_number
 
 
-def add_identify_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def add_identify_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """The ``identify`` subcommand."""
     a = sub.add_parser("identify", help="identify wrench parameters from force-torque sensor logs")
     a.add_argument(

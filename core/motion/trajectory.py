@@ -153,10 +153,9 @@ def _complete(s: _Samples, limits: SampleLimits) -> Trajectory:
             f"(exact for polynomials up to degree {m - 1}, one-sided at the ends)"
         )
     assert qd is not None and qdd is not None
-    arrays = [s.t, s.q, qd, qdd]
-    for arr in arrays:
+    for arr in (s.t, s.q, qd, qdd):
         arr.flags.writeable = False
-    return Trajectory(*arrays, s.joint_names, missing, method, s.source, s.platform, s.payloads)
+    return Trajectory(s.t, s.q, qd, qdd, s.joint_names, missing, method, s.source, s.platform, s.payloads)
 
 
 def _check_finite(s: _Samples) -> None:
