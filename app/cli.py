@@ -105,9 +105,9 @@ def _start_live_viewer(app, base: str):  # type: ignore[no-untyped-def]
     issue 12); the viser server itself listens on no TCP port (app/viz/relay.py)."""
     from sqlalchemy import select
 
-    from tipover.app.analyses.scene import scene_input
     from tipover.app.models import Analysis, Trajectory
     from tipover.app.viz.live import start_live
+    from tipover.app.viz.stored import scene_input
     from tipover.app.web.live import mount_live
 
     db = app.state.db

@@ -1,16 +1,18 @@
-"""Small shared pieces of the routers and services: paging, sorting, JSON hashing, lookups by id."""
+"""Small shared pieces of the services: lookups by id, filters, sorting, one page of a query,
+canonical JSON and its hash, the response models' base and the id types."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Annotated, Any, Generic, TypeVar
 
 from annotated_types import Interval
-from fastapi import Query
-from pydantic import AfterValidator, BaseModel, ConfigDict, field_validator
-from sqlalchemy import String
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator
+from sqlalchemy import Select, String, func, select
 from sqlalchemy.orm import Session
 
 from tipover.app.errors import NotFound, Unprocessable
@@ -27,11 +29,68 @@ def fetch(db: Session, model: type[M], row_id: int, what: str) -> M:
     return row
 
 
+def newest(db: Session, where: Any, order: Any, missing: str) -> Any:
+    """The row of ``order``'s table with the highest ``order`` among those ``where`` selects
+    (a column comparison); 404 ``missing`` when there is none."""
+    row = db.scalar(select(order.class_).where(where).order_by(order.desc()).limit(1))
+    if row is None:
+        raise NotFound(missing)
+    return row
+
+
 class Page(BaseModel, Generic[T]):
     items: list[T]
     total: int
     limit: int
     offset: int
+
+
+class ListQuery(BaseModel):
+    """The search and sort of a list route's query; each list adds its filters.  ``q``: a part
+    of a name, matched literally and case-insensitively; ``sort``: ``field`` ascending or
+    ``-field`` descending, from the list's allow-list (:func:`sort_by`)."""
+
+    q: str | None = Field(None, max_length=300, description="part of the name (any case)")
+    sort: str | None = Field(None, max_length=40, description="column, '-column' descending")
+
+
+@dataclass(frozen=True)
+class PageParams:
+    """Which page a list route is asked for (``?limit=&offset=``, app.deps.Paging)."""
+
+    limit: int = 50
+    offset: int = 0
+
+
+def paginate(
+    db: Session, query: Select[Any], order_by: Sequence[Any], page: PageParams, item: Callable[[Any], T]
+) -> Page[T]:
+    """The ``page`` of ``query`` in the order ``order_by``, with the total count of its rows;
+    ``item`` makes each row an answer's item (the entity, for a query of one entity; the row,
+    whose fields are the selected columns, else)."""
+    total = db.scalar(select(func.count()).select_from(query.order_by(None).subquery())) or 0
+    result = db.execute(query.order_by(*order_by).limit(page.limit).offset(page.offset))
+    rows = result.scalars() if len(result.keys()) == 1 else result
+    return Page(items=[item(r) for r in rows], total=total, limit=page.limit, offset=page.offset)
+
+
+def matching(query: Select[Any], *conditions: tuple[Any, Any]) -> Select[Any]:
+    """``query`` where ``column == value`` for each (column, value) whose value is given."""
+    for column, value in conditions:
+        if value is not None:
+            query = query.where(column == value)
+    return query
+
+
+def created_between(
+    query: Select[Any], column: Any, after: datetime | None, before: datetime | None
+) -> Select[Any]:
+    """``query`` where ``after <= column < before`` (either bound may be missing)."""
+    if after:
+        query = query.where(column >= after)
+    if before:
+        query = query.where(column < before)
+    return query
 
 
 def as_utc(ts: datetime) -> datetime:
@@ -66,16 +125,14 @@ Id = Annotated[int, Interval(ge=1, le=DB_INT_MAX)]
 Revision = Annotated[int, Interval(ge=1, le=2**31 - 1)]  # an INTEGER column
 
 
-LimitQ = Annotated[int, Query(ge=1, le=500, description="page size")]
-OffsetQ = Annotated[int, Query(ge=0, le=10**9, description="rows to skip")]
+def canonical_json(doc: Any) -> str:
+    """``doc`` as JSON text with sorted keys and no spaces: equal documents, equal text."""
+    return json.dumps(doc, sort_keys=True, separators=(",", ":"))
 
 
 def json_sha256(doc: Any) -> str:
-    return hashlib.sha256(json.dumps(doc, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
-# Search text of the list routes: a part of a name, matched literally and case-insensitively.
-SearchQ = Annotated[str | None, Query(max_length=300, description="part of the name (any case)")]
+    """The SHA-256 (hex) of ``doc``'s :func:`canonical_json` (a revision's ``sha256``)."""
+    return hashlib.sha256(canonical_json(doc).encode()).hexdigest()
 
 
 def sort_by(db: Session, sort: str | None, columns: dict[str, Any], tiebreak: Any) -> list[Any] | None:

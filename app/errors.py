@@ -2,8 +2,9 @@
 
 Domain code raises :class:`AppError` subclasses (or the engine's :class:`core.InputError`,
 which maps to 422 with its row/column/field); request validation errors become 422 with the
-field path, and so does a value the database refuses (``DataError``); anything unexpected
-becomes a 500 without internals (logged with its trace).
+field path, and so does a value the database refuses (``DataError``); a :class:`ServerError`
+(a lost blob, an unmigrated database) and anything unexpected become a 5xx without internals
+(logged with the trace).
 """
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ PROBLEM = "application/problem+json"
 
 
 class AppError(Exception):
+    """An error the API answers as problem+json with ``status`` and ``title``; ``detail`` says
+    what is wrong, ``errors`` where (field, or source/row/column of a file)."""
+
     status = 400
     title = "Bad request"
 
@@ -36,14 +40,18 @@ class AppError(Exception):
 
 
 class BadRequest(AppError):
-    status, title = 400, "Bad request"
+    """400: the request itself is malformed (a query the page does not take)."""
 
 
 class NotAuthenticated(AppError):
+    """401 (with ``WWW-Authenticate: Bearer``): no, unknown, expired or revoked credentials."""
+
     status, title = 401, "Not authenticated"
 
 
 class Forbidden(AppError):
+    """403: authenticated, but the role may not do this (or a cookie session without CSRF)."""
+
     status, title = 403, "Forbidden"
 
 
@@ -52,15 +60,19 @@ class NotFound(AppError):
 
 
 class Conflict(AppError):
+    """409: the records' state does not allow it (not done yet, do not fit together)."""
+
     status, title = 409, "Conflict"
-
-
-class Unprocessable(AppError):
-    status, title = 422, "Unprocessable content"
 
 
 class TooLarge(AppError):
     status, title = 413, "Content too large"
+
+
+class Unprocessable(AppError):
+    """422: the input is understood but invalid, naming the field."""
+
+    status, title = 422, "Unprocessable content"
 
 
 class TooManyRequests(AppError):
@@ -71,6 +83,25 @@ class TooManyRequests(AppError):
     def __init__(self, detail: str, *, retry_after_s: float) -> None:
         super().__init__(detail)
         self.retry_after_s = retry_after_s
+
+
+class ServerError(AppError):
+    """Our side failed (5xx): logged with its trace and ``detail``, answered with
+    ``public_detail`` only (no internals: paths, database addresses)."""
+
+    status, title = 500, "Internal error"
+    public_detail = "an unexpected error occurred; it has been logged"
+
+
+class NotMigratedError(ServerError):
+    """The database schema is not at the code's migration head (``tipover db upgrade``); the
+    app refuses to start, and the command line prints ``detail``."""
+
+    status, title = 503, "Service unavailable"
+
+
+class StorageError(ServerError):
+    """A stored blob is missing or damaged (app/blobs.py): the data directory lost a file."""
 
 
 class ProblemOut(BaseModel):
@@ -101,14 +132,6 @@ PROBLEM_RESPONSES: dict[int | str, dict[str, Any]] = {
 TOO_MANY_LOGINS = {429: _problem_response("too many failed logins: wait the Retry-After seconds")}
 
 
-class NotMigratedError(RuntimeError):
-    """The database schema is not at the code's migration head."""
-
-
-class StorageError(RuntimeError):
-    """A stored blob is missing or damaged (app/blobs.py): the data directory lost a file."""
-
-
 def problem(
     status: int,
     title: str,
@@ -132,7 +155,10 @@ def _wants_a_page(request: Request) -> bool:
 
 def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(AppError)
-    async def _app_error(_: Request, exc: AppError) -> JSONResponse:
+    async def _app_error(request: Request, exc: AppError) -> JSONResponse:
+        if isinstance(exc, ServerError):
+            log.error("unexpected error on %s %s: %s", request.method, request.url.path, exc, exc_info=exc)
+            return problem(exc.status, exc.title, exc.public_detail)
         headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
         if isinstance(exc, TooManyRequests):
             headers = {"Retry-After": str(max(1, math.ceil(exc.retry_after_s)))}

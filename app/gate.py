@@ -7,7 +7,7 @@ the event loop: an unauthenticated 189 MB ``POST /systems`` stalled every other 
 :class:`GuardedRoute` (the ``route_class`` of every router, see :func:`api_router`) wraps the
 route's handler so that, in this order:
 
-1. a route that takes a body and needs a permission (a :func:`app.security.require`
+1. a route that takes a body and needs a permission (a :func:`app.deps.require`
    dependency) authenticates the caller and checks the role, in a worker thread, before the
    body is read: a 401/403 is answered without reading it.  The checked principal is handed to
    the route's own dependency (``request.state.principal``), so nothing is checked twice;
@@ -44,7 +44,7 @@ PUBLIC_JSON_BYTES = 64 * 2**10
 
 
 def required_permissions(dependant: Dependant) -> tuple[str, ...] | None:
-    """The permissions of the first :func:`app.security.require` dependency of a route
+    """The permissions of the first :func:`app.deps.require` dependency of a route
     (depth first), or None for a route anyone may call."""
     for dep in dependant.dependencies:
         found = getattr(dep.call, "permissions", None)
@@ -126,6 +126,15 @@ class GuardedRoute(APIRoute):
             return await handler(CheckedRequest(request.scope, request.receive, body, document))
 
         return guarded
+
+
+def multipart_body(
+    properties: dict[str, Any], *, required: list[str], also: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """The ``openapi_extra`` of an upload route, which reads its own body: a required
+    ``multipart/form-data`` body of these fields, or (``also``) other media types."""
+    form = {"schema": {"type": "object", "required": required, "properties": properties}}
+    return {"requestBody": {"required": True, "content": {"multipart/form-data": form, **(also or {})}}}
 
 
 def api_router(**kwargs: Any) -> APIRouter:

@@ -6,13 +6,12 @@ from fastapi import APIRouter, FastAPI, Request
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from tipover.app.advice.router import router as advice_router
-from tipover.app.analyses.retimed import router as retimed_router
 from tipover.app.analyses.router import router as analyses_router
 from tipover.app.analyses.timeline import TableCache
 from tipover.app.analyses.waiting import Waiters
 from tipover.app.config import Settings
 from tipover.app.db import Database, check_migrated
-from tipover.app.errors import PROBLEM_RESPONSES, install_handlers, problem
+from tipover.app.errors import PROBLEM_RESPONSES, TooLarge, install_handlers, problem
 from tipover.app.headers import SecurityHeaders
 from tipover.app.identifications.router import router as identifications_router
 from tipover.app.parameter_sets.router import revisions_router as parameter_revisions_router
@@ -40,13 +39,9 @@ class BodyLimit:
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
         declared = dict(scope["headers"]).get(b"content-length")
-        too_big = problem(
-            413,
-            "Content too large",
-            f"request body over the {self.limit} byte limit (TIPOVER_MAX_UPLOAD_BYTES)",
-        )
+        too_big = TooLarge(f"request body over the {self.limit} byte limit (TIPOVER_MAX_UPLOAD_BYTES)")
         if declared is not None and declared.isdigit() and int(declared) > self.limit:
-            return await too_big(scope, receive, send)
+            return await problem(too_big.status, too_big.title, too_big.detail)(scope, receive, send)
         seen = 0
 
         async def counted() -> Message:
@@ -55,17 +50,13 @@ class BodyLimit:
             if msg["type"] == "http.request":
                 seen += len(msg.get("body", b""))
                 if seen > self.limit:
-                    raise _TooLarge
+                    raise too_big  # the app's handler answers it (413), else the except below
             return msg
 
         try:
             await self.app(scope, counted, send)
-        except _TooLarge:
-            await too_big(scope, receive, send)
-
-
-class _TooLarge(Exception):
-    pass
+        except TooLarge as exc:
+            await problem(exc.status, exc.title, exc.detail)(scope, receive, send)
 
 
 def warm_up(app: FastAPI, connections: int = 40) -> None:
@@ -152,7 +143,6 @@ def create_app(
         identifications_router,
         trajectories_router,
         analyses_router,
-        retimed_router,
         advice_router,
         reviews_router,
         users_router,

@@ -31,9 +31,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 from functools import cache
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import Depends, Request
+from fastapi import Request
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
@@ -372,25 +372,6 @@ def login_throttle(app: Any) -> LoginThrottle:
     return throttle
 
 
-def get_db(request: Request):  # type: ignore[no-untyped-def]
-    """A session per request.  Handlers commit explicitly before they answer, so a response
-    never reports a write that could still fail; anything uncommitted is rolled back."""
-    with request.app.state.db.sessions() as s:
-        try:
-            yield s
-        finally:
-            s.rollback()
-
-
-DbDep = Annotated[Session, Depends(get_db)]
-
-
-def current_principal(request: Request, db: DbDep) -> Principal:
-    """The caller; checked already by the gate (``app/gate.py``) on routes that take a body."""
-    checked = getattr(request.state, "principal", None)
-    return checked if checked is not None else authenticate(request, db)
-
-
 def check_permission(principal: Principal, permissions: tuple[str, ...]) -> Principal:
     if not any(principal.can(p) for p in permissions):
         needs = " or ".join(repr(p) for p in permissions)
@@ -406,22 +387,3 @@ def admit(request: Request, permissions: tuple[str, ...]) -> Principal:
             return check_permission(authenticate(request, db), permissions)
         finally:
             db.rollback()
-
-
-def require(*permissions: str):  # type: ignore[no-untyped-def]
-    """Dependency: the caller must be authenticated and hold one of ``permissions`` (which the
-    dependency carries as ``.permissions``, for the gate)."""
-
-    def dep(principal: Annotated[Principal, Depends(current_principal)]) -> Principal:
-        return check_permission(principal, permissions)
-
-    dep.permissions = permissions  # type: ignore[attr-defined]
-    return dep
-
-
-Reader = Annotated[Principal, Depends(require("read"))]
-Runner = Annotated[Principal, Depends(require("run"))]
-Reviewer = Annotated[Principal, Depends(require("review"))]
-Admin = Annotated[Principal, Depends(require("admin"))]
-# asking the advisor: who runs motions and who reviews them (the reviewer's next question)
-Adviser = Annotated[Principal, Depends(require("run", "review"))]

@@ -6,7 +6,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, WithJsonSchema, field_validator
 
-from tipover.app.common import Id, Out
+from tipover.app.common import Id, ListQuery, Out, UtcDateTime
 from tipover.core.errors import InputError
 from tipover.core.model.payload import make_payload
 
@@ -124,6 +124,21 @@ class AnalysisOut(Out):
     started_at: datetime | None
     finished_at: datetime | None
     compute_s: float | None
+
+
+class AnalysisQuery(ListQuery):
+    """``GET /analyses``: ``flagged=true&review_state=pending`` is the operators' queue; ``q``
+    a part of the trajectory's name; ``sort`` one of app.analyses.service.SORTABLE."""
+
+    status: Literal["queued", "running", "done", "failed"] | None = None
+    verdict: Literal["stable", "unstable"] | None = None
+    review_state: Literal["none", "pending", "approved", "rejected", "changes_requested"] | None = None
+    flagged: bool | None = None
+    system_id: Id | None = None
+    trajectory_id: Id | None = None
+    created_after: UtcDateTime | None = None
+    created_before: UtcDateTime | None = None
+    order: Literal["newest", "flagged_first"] = "newest"
 
 
 class ReviewIn(BaseModel):

@@ -3,15 +3,28 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 from typing import Any
 
+import pyarrow as pa
+from sqlalchemy import case, select
 from sqlalchemy.orm import Session
 
-from tipover.app import audit
-from tipover.app.common import fetch
+from tipover.app import audit, blobs
+from tipover.app.analyses.schemas import AnalysisOut, AnalysisQuery
+from tipover.app.common import Page, PageParams, created_between, fetch, matching, paginate, sort_by
 from tipover.app.errors import Conflict, Unprocessable
-from tipover.app.models import Analysis, ParameterSetRevision, Review, SystemRevision, Trajectory
+from tipover.app.models import (
+    Analysis,
+    AnalysisResult,
+    ParameterSet,
+    ParameterSetRevision,
+    Review,
+    SystemRevision,
+    Trajectory,
+)
 from tipover.app.parameter_sets import service as parameter_sets
+from tipover.app.storage import timeline_from_parquet
 from tipover.app.systems import service as systems
 from tipover.app.trajectories import service as trajectories
 
@@ -57,10 +70,13 @@ def submit(
         options=options,
         created_by=user_id,
     )
-    db.add(row)
-    db.flush()
-    audit.record(db, user_id, "submit", "analysis", row.id, trajectory_id=traj.id)
-    return row
+    return audit.added(db, row, user_id, "submit", "analysis", trajectory_id=traj.id)
+
+
+def reanalyze(db: Session, user_id: int | None, ps: ParameterSet, trajectory_ids: Iterable[int]) -> list[int]:
+    """The ids of new analyses of each trajectory (once) with the parameter set's newest
+    revision, after a new one (not committed here)."""
+    return [submit(db, user_id, tid, ps.system_id, ps.id, {}).id for tid in dict.fromkeys(trajectory_ids)]
 
 
 def dispatch(state: Any, analysis_ids: list[int]) -> None:
@@ -81,6 +97,79 @@ def get(db: Session, analysis_id: int) -> Analysis:
     return fetch(db, Analysis, analysis_id, "analysis")
 
 
+SORTABLE = {
+    "id": Analysis.id,
+    "created_at": Analysis.created_at,
+    "trajectory_name": Trajectory.name,
+    "status": Analysis.status,
+    "verdict": Analysis.verdict,
+    "min_alpha_hat": Analysis.min_alpha_hat,
+    "min_margin_mm": Analysis.min_margin_mm,
+    "review_state": Analysis.review_state,
+}
+"""The list's ``sort`` fields and their columns."""
+
+
+def page(db: Session, paging: PageParams, where: AnalysisQuery) -> Page[AnalysisOut]:
+    """The analyses ``where`` selects (``q``: a part of the trajectory's name), in the order of
+    its ``sort`` (one of :data:`SORTABLE`), else newest first, or (``flagged_first``) failed
+    first (someone must act on the reason), then the operators' queue, then flagged."""
+    terms = sort_by(db, where.sort, SORTABLE, Analysis.id)
+    query = matching(
+        select(Analysis),
+        (Analysis.status, where.status),
+        (Analysis.verdict, where.verdict),
+        (Analysis.review_state, where.review_state),
+        (Analysis.flagged, where.flagged),
+        (Analysis.trajectory_id, where.trajectory_id),
+    )
+    if where.q:
+        named = select(Trajectory.id).where(Trajectory.name.icontains(where.q, autoescape=True))
+        query = query.where(Analysis.trajectory_id.in_(named))
+    if where.system_id is not None:
+        of_system = select(SystemRevision.id).where(SystemRevision.system_id == where.system_id)
+        query = query.where(Analysis.system_revision_id.in_(of_system))
+    query = created_between(query, Analysis.created_at, where.created_after, where.created_before)
+    if terms is not None:
+        if where.sort and where.sort.lstrip("-") == "trajectory_name":
+            query = query.join(Trajectory, Trajectory.id == Analysis.trajectory_id)
+    elif where.order == "flagged_first":
+        failed = case((Analysis.status == "failed", 0), else_=1)
+        pending = case((Analysis.review_state == "pending", 0), else_=1)
+        terms = [failed, pending, Analysis.flagged.desc(), Analysis.id.desc()]
+    else:
+        terms = [Analysis.id.desc()]
+    return paginate(db, query, terms, paging, AnalysisOut.model_validate)
+
+
+def timeline_blob(db: Session, analysis_id: int) -> bytes:
+    """The stored Parquet timeline of a done analysis; 409 before it is done."""
+    row = get(db, analysis_id)
+    res = db.get(AnalysisResult, analysis_id)
+    if row.status != "done" or res is None:
+        raise Conflict(f"analysis {analysis_id} is {row.status}: no timeline yet")
+    return blobs.get(db, res.timeline_key)
+
+
+def timeline_table(db: Session, analysis_id: int) -> pa.Table:
+    """The decoded timeline of a done analysis (:func:`timeline_blob`)."""
+    return timeline_from_parquet(timeline_blob(db, analysis_id))
+
+
+def done(db: Session, analysis_id: int, missing: str) -> Analysis:
+    """The analysis, when it is done; 409 ``analysis <id> is <status>: <missing>`` else."""
+    row = get(db, analysis_id)
+    if row.status != "done":
+        raise Conflict(f"analysis {analysis_id} is {row.status}: {missing}")
+    return row
+
+
+def reviews(db: Session, analysis_id: int) -> list[Review]:
+    """The decisions on an analysis, oldest first (404 for an unknown analysis)."""
+    get(db, analysis_id)
+    return list(db.scalars(select(Review).where(Review.analysis_id == analysis_id).order_by(Review.id)))
+
+
 def review(db: Session, analysis: Analysis, user_id: int, decision: str, comment: str) -> Review:
     """Record an operator's decision on a finished analysis.  Approving a flagged one (it tips,
     or comes below the warning threshold) needs a comment saying why it may run anyway: 422
@@ -94,9 +183,6 @@ def review(db: Session, analysis: Analysis, user_id: int, decision: str, comment
             "saying why it may run",
             errors=[{"field": "body.comment", "message": "required to approve a flagged analysis"}],
         )
-    rev = Review(analysis_id=analysis.id, user_id=user_id, decision=decision, comment=comment)
-    db.add(rev)
     analysis.review_state = decision
-    db.flush()
-    audit.record(db, user_id, "review", "analysis", analysis.id, decision=decision)
-    return rev
+    rev = Review(analysis_id=analysis.id, user_id=user_id, decision=decision, comment=comment)
+    return audit.added(db, rev, user_id, "review", "analysis", analysis.id, decision=decision)

@@ -65,8 +65,8 @@ class TableCache:
         return sum(a.nbytes for cols in self.tables.values() for a in cols.values())
 
 
-def _finite_list(x: np.ndarray) -> list[float | None]:
-    """JSON has no NaN or infinity: those become null."""
+def _floats_or_null(x: np.ndarray) -> list[float | None]:
+    """The values as floats for JSON, which has no NaN or infinity: those become null (None)."""
     out = x.astype(float).tolist()
     if not np.isfinite(x).all():
         bad = np.flatnonzero(~np.isfinite(x))
@@ -140,11 +140,11 @@ def window(
                 last = np.concatenate([tb[:-1, -1], [y[-1]]])
                 ts = np.empty(2 * buckets)
                 ts[0::2], ts[1::2] = first, last
-                out[name] = _finite_list(ts)
+                out[name] = _floats_or_null(ts)
             else:
-                out[name] = _finite_list(_minmax(yp, k))
+                out[name] = _floats_or_null(_minmax(yp, k))
     else:
-        out = {name: _finite_list(y) for name, y in cols.items()}
+        out = {name: _floats_or_null(y) for name, y in cols.items()}
     return {
         "n_total": len(t),
         "n_window": n,

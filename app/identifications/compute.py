@@ -1,11 +1,12 @@
 """The identification itself, run in a worker process (``anyio.to_process``) so the API's
 interpreter lock stays free: plain dicts and bytes in, plain dicts and bytes out.
 
-The engine's :class:`core.errors.InputError` does not survive pickling with its location (file,
-line, column), so it comes back as ``{"input_error": err.to_dict()}`` and is raised again here.
-Like multiprocessing's spawn, a new worker process first re-imports the host's ``__main__``
-file (as ``__mp_main__``): a script that serves the app must keep its start-up under
-``if __name__ == "__main__":`` (``tipover serve`` and uvicorn do).  Warm runs reuse the process.
+The engine's :class:`core.errors.InputError` pickles with its location (file, line, column),
+so the error of a bad log comes back from the worker process as it was raised (a 422 naming
+the file, line and column).  Like multiprocessing's spawn, a new worker process first
+re-imports the host's ``__main__`` file (as ``__mp_main__``): a script that serves the app must
+keep its start-up under ``if __name__ == "__main__":`` (``tipover serve`` and uvicorn do).
+Warm runs reuse the process.
 """
 
 from __future__ import annotations
@@ -17,8 +18,6 @@ from typing import Any
 
 import anyio.to_process
 
-from tipover.core.errors import InputError
-
 # Identifications are CPU-bound for seconds: at most this many worker processes at once.
 _RUNS = anyio.CapacityLimiter(2)
 
@@ -28,14 +27,7 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     (label for messages), ``offset`` (name, bytes), ``logs`` [(name, bytes)], ``options`` (as
     :meth:`IdentificationForm.options`).  Returns ``document`` (the new parameter file),
     ``report`` (JSON), ``html`` (UTF-8 bytes), ``logs`` [{name, role, sha256, n_samples}] and
-    ``compute_s`` (s, reading + identification + report), or ``input_error``."""
-    try:
-        return _run(job)
-    except InputError as err:
-        return {"input_error": err.to_dict()}
-
-
-def _run(job: dict[str, Any]) -> dict[str, Any]:
+    ``compute_s`` (s, reading + identification + report); raises the engine's InputError."""
     # imported here: only the worker process needs the identification engine (scipy etc.)
     from tipover.core.identification.logs import read_log, read_offset
     from tipover.core.identification.pipeline import IdentifyOptions, identify
@@ -88,7 +80,4 @@ def _run(job: dict[str, Any]) -> dict[str, Any]:
 
 async def identify_in_worker(job: dict[str, Any]) -> dict[str, Any]:
     """Run :func:`run_job` in a worker process; the engine's InputError is raised here (422)."""
-    out = await anyio.to_process.run_sync(run_job, job, limiter=_RUNS)
-    if "input_error" in out:
-        raise InputError(**out["input_error"])
-    return out
+    return await anyio.to_process.run_sync(run_job, job, limiter=_RUNS)

@@ -9,61 +9,43 @@ from typing import Annotated
 
 import anyio
 from fastapi import Query, Request, Response
-from sqlalchemy import func, select
 
 from tipover.app.analyses import service as analyses
-from tipover.app.common import Id, LimitQ, OffsetQ, Page
+from tipover.app.common import Id, Page
+from tipover.app.deps import DB, Admin, Paging, Reader
 from tipover.app.disposition import content_disposition
-from tipover.app.gate import api_router
+from tipover.app.gate import api_router, multipart_body
 from tipover.app.identifications import service
 from tipover.app.identifications.compute import identify_in_worker
 from tipover.app.identifications.form import FILE_FIELDS, MODELS, TEXT_FIELDS, parse_form
-from tipover.app.identifications.models import Identification
 from tipover.app.identifications.schemas import IdentificationDetail, IdentificationOut
-from tipover.app.models import ParameterSetRevision
-from tipover.app.security import Admin, DbDep, Reader
 
 log = logging.getLogger("tipover")
 router = api_router(prefix="/identifications", tags=["identifications"])
 
 _TEXT = {name: {"type": "string"} for name in TEXT_FIELDS}
-UPLOAD_BODY = {
-    "requestBody": {
-        "required": True,
-        "content": {
-            "multipart/form-data": {
-                "schema": {
-                    "type": "object",
-                    "required": list(FILE_FIELDS),
-                    "properties": _TEXT
-                    | {
-                        "offset": {
-                            "type": "string",
-                            "format": "binary",
-                            "description": "t,fx,fy,fz,mx,my,mz",
-                        },
-                        "logs": {
-                            "type": "array",
-                            "minItems": 1,
-                            "items": {"type": "string", "format": "binary"},
-                            "description": "t,q1..qn,fx,fy,fz,mx,my,mz; the first identifies, the others "
-                            "cross-validate",
-                        },
-                        "model": {"type": "string", "enum": list(MODELS)},
-                        "physical": {"type": "string", "enum": ["true", "false"]},
-                    },
-                }
-            }
+UPLOAD_BODY = multipart_body(
+    _TEXT
+    | {
+        "offset": {"type": "string", "format": "binary", "description": "t,fx,fy,fz,mx,my,mz"},
+        "logs": {
+            "type": "array",
+            "minItems": 1,
+            "items": {"type": "string", "format": "binary"},
+            "description": "t,q1..qn,fx,fy,fz,mx,my,mz; the first identifies, the others cross-validate",
         },
-    }
-}
+        "model": {"type": "string", "enum": list(MODELS)},
+        "physical": {"type": "string", "enum": ["true", "false"]},
+    },
+    required=list(FILE_FIELDS),
+)
 # The report is self-contained (inline CSS and SVG): it may load nothing, run nothing, and be
 # framed only by the dashboard.
 REPORT_CSP = "default-src 'none'; style-src 'unsafe-inline'; img-src data:; frame-ancestors 'self'"
 
 
 @router.post("", response_model=IdentificationDetail, status_code=201, openapi_extra=UPLOAD_BODY)
-async def create_identification(request: Request, db: DbDep, who: Admin) -> IdentificationDetail:
+async def create_identification(request: Request, db: DB, who: Admin) -> IdentificationDetail:
     """Identify wrench parameters from an offset recording and one or more logs (multipart, see
     the request body; readings raw in S_s, N and N m) and store the result as a new revision of
     ``parameter_set_id`` (default: the default system's set), with std, covariance and provenance;
@@ -92,24 +74,13 @@ async def create_identification(request: Request, db: DbDep, who: Admin) -> Iden
 
 @router.get("", response_model=Page[IdentificationOut])
 def list_identifications(
-    db: DbDep, _: Reader, parameter_set_id: Id | None = None, limit: LimitQ = 50, offset: OffsetQ = 0
+    db: DB, _: Reader, page: Paging, parameter_set_id: Id | None = None
 ) -> Page[IdentificationOut]:
-    q = select(Identification)
-    if parameter_set_id is not None:
-        q = q.where(Identification.parameter_set_id == parameter_set_id)
-    total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    rows = db.execute(
-        q.add_columns(ParameterSetRevision.revision)
-        .join(ParameterSetRevision, ParameterSetRevision.id == Identification.parameter_set_revision_id)
-        .order_by(Identification.id.desc())
-        .limit(limit)
-        .offset(offset)
-    )
-    return Page(items=[service.out(r, n) for r, n in rows], total=total, limit=limit, offset=offset)
+    return service.page(db, page, parameter_set_id)
 
 
 @router.get("/{identification_id}", response_model=IdentificationDetail)
-def get_identification(identification_id: Id, db: DbDep, _: Reader) -> IdentificationDetail:
+def get_identification(identification_id: Id, db: DB, _: Reader) -> IdentificationDetail:
     return service.detail(db, service.get(db, identification_id))
 
 
@@ -120,7 +91,7 @@ def get_identification(identification_id: Id, db: DbDep, _: Reader) -> Identific
 )
 def get_report(
     identification_id: Id,
-    db: DbDep,
+    db: DB,
     _: Reader,
     download: Annotated[bool, Query(description="as an attachment (a file to keep)")] = False,
 ) -> Response:

@@ -11,7 +11,7 @@ from sqlalchemy.orm import Session
 
 from tipover.app import audit
 from tipover.app.analyses import service as analyses
-from tipover.app.common import fetch
+from tipover.app.common import Page, PageParams, fetch, matching, paginate
 from tipover.app.identifications.form import IdentificationForm
 from tipover.app.identifications.models import Identification
 from tipover.app.identifications.schemas import IdentificationDetail, IdentificationOut
@@ -87,9 +87,7 @@ def store(
         f"identified ({result['report']['model']} model) from {form.logs[0].name}, offset {form.offset.name}"
     )
     rev = parameter_sets.add_revision(db, ps, result["document"], comment, user_id)
-    queued = [
-        analyses.submit(db, user_id, tid, ps.system_id, ps.id, {}).id for tid in form.reanalyze_trajectory_ids
-    ]
+    queued = analyses.reanalyze(db, user_id, ps, form.reanalyze_trajectory_ids)
     row = Identification(
         parameter_set_id=ps.id,
         parameter_set_revision_id=rev.id,
@@ -104,14 +102,12 @@ def store(
         report_html=result["html"],
         created_by=user_id,
     )
-    db.add(row)
-    db.flush()
-    audit.record(
+    audit.added(
         db,
+        row,
         user_id,
         "identify",
         "identification",
-        row.id,
         parameter_set_id=ps.id,
         revision=rev.revision,
         logs=[{"name": lg["name"], "sha256": lg["sha256"]} for lg in result["logs"]],
@@ -123,6 +119,15 @@ def store(
 
 def get(db: Session, identification_id: int) -> Identification:
     return fetch(db, Identification, identification_id, "identification")
+
+
+def page(db: Session, paging: PageParams, parameter_set_id: int | None) -> Page[IdentificationOut]:
+    """The runs (of one parameter set, if given), newest first, with their revision numbers."""
+    query = select(Identification, ParameterSetRevision.revision).join(
+        ParameterSetRevision, ParameterSetRevision.id == Identification.parameter_set_revision_id
+    )
+    query = matching(query, (Identification.parameter_set_id, parameter_set_id))
+    return paginate(db, query, [Identification.id.desc()], paging, lambda row: out(*row))
 
 
 def revision_numbers(db: Session, revision_ids: list[int]) -> dict[int, int]:

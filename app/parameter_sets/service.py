@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import func, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from tipover.app import audit
-from tipover.app.common import fetch, json_sha256
-from tipover.app.errors import NotFound
+from tipover.app import audit, revisions
+from tipover.app.common import Page, PageParams, fetch, json_sha256, matching, newest, paginate
 from tipover.app.models import ParameterSet, ParameterSetRevision
 from tipover.app.parameter_sets.schemas import ParameterRevisionOut, ParameterSetOut
 from tipover.app.systems.schemas import RevisionOut
+from tipover.app.systems.service import default_system_id
 from tipover.app.systems.service import get as get_system
 from tipover.app.systems.service import latest_revision as latest_system_revision
 from tipover.core.model.system import load_system
@@ -26,19 +26,19 @@ def _validate(db: Session, system_id: int, document: dict[str, Any]):  # type: i
 
 def create(
     db: Session,
-    system_id: int,
+    system_id: int | None,
     name: str | None,
     document: dict[str, Any],
     comment: str | None,
     user_id: int | None,
 ) -> ParameterSet:
+    """A new parameter set of ``system_id`` (default: the first system) with its first revision."""
+    system_id = system_id if system_id is not None else default_system_id(db)
     get_system(db, system_id)
     ps = _validate(db, system_id, document)
     row = ParameterSet(name=name or ps.name, system_id=system_id)
-    db.add(row)
-    db.flush()
+    audit.added(db, row, user_id, "create", "parameter_set", name=row.name)
     add_revision(db, row, document, comment, user_id)
-    audit.record(db, user_id, "create", "parameter_set", row.id, name=row.name)
     return row
 
 
@@ -46,17 +46,9 @@ def add_revision(
     db: Session, row: ParameterSet, document: dict[str, Any], comment: str | None, user_id: int | None
 ) -> ParameterSetRevision:
     ps = _validate(db, row.system_id, document)
-    n = (
-        db.scalar(
-            select(func.max(ParameterSetRevision.revision)).where(
-                ParameterSetRevision.parameter_set_id == row.id
-            )
-        )
-        or 0
-    )
     rev = ParameterSetRevision(
         parameter_set_id=row.id,
-        revision=n + 1,
+        revision=revisions.next_number(db, ParameterSetRevision.parameter_set_id, row.id),
         document=document,
         sha256=json_sha256(document),
         form=ps.form,
@@ -65,11 +57,7 @@ def add_revision(
         comment=comment,
         created_by=user_id,
     )
-    db.add(rev)
-    db.flush()
-    if n:
-        audit.record(db, user_id, "revise", "parameter_set", row.id, revision=rev.revision)
-    return rev
+    return revisions.store(db, rev, "parameter_set", row.id, user_id)
 
 
 def get(db: Session, parameter_set_id: int) -> ParameterSet:
@@ -77,37 +65,32 @@ def get(db: Session, parameter_set_id: int) -> ParameterSet:
 
 
 def latest_revision(db: Session, parameter_set_id: int) -> ParameterSetRevision:
-    rev = db.scalar(
-        select(ParameterSetRevision)
-        .where(ParameterSetRevision.parameter_set_id == parameter_set_id)
-        .order_by(ParameterSetRevision.revision.desc())
-        .limit(1)
+    return revisions.latest(
+        db, ParameterSetRevision.parameter_set_id, parameter_set_id, f"no parameter set {parameter_set_id}"
     )
-    if rev is None:
-        raise NotFound(f"no parameter set {parameter_set_id}")
-    return rev
+
+
+def revision(db: Session, parameter_set_id: int, number: int) -> ParameterSetRevision:
+    missing = f"parameter set {parameter_set_id} has no revision {number}"
+    return revisions.numbered(db, ParameterSetRevision.parameter_set_id, parameter_set_id, number, missing)
+
+
+def revision_by_id(db: Session, revision_id: int) -> ParameterSetRevision:
+    return fetch(db, ParameterSetRevision, revision_id, "parameter set revision")
 
 
 def default_for_system(db: Session, system_id: int) -> ParameterSet:
-    row = db.scalar(
-        select(ParameterSet)
-        .where(ParameterSet.system_id == system_id)
-        .order_by(ParameterSet.id.desc())
-        .limit(1)
-    )
-    if row is None:
-        raise NotFound(f"system {system_id} has no parameter set: POST /api/v1/parameter-sets first")
-    return row
+    missing = f"system {system_id} has no parameter set: POST /api/v1/parameter-sets first"
+    return newest(db, ParameterSet.system_id == system_id, ParameterSet.id, missing)
+
+
+def page(db: Session, paging: PageParams, system_id: int | None) -> Page[ParameterSetOut]:
+    query = matching(select(ParameterSet), (ParameterSet.system_id, system_id))
+    return paginate(db, query, [ParameterSet.id], paging, lambda row: out(db, row))
 
 
 def out(db: Session, row: ParameterSet, reanalysis_ids: list[int] | None = None) -> ParameterSetOut:
-    revs = list(
-        db.scalars(
-            select(ParameterSetRevision)
-            .where(ParameterSetRevision.parameter_set_id == row.id)
-            .order_by(ParameterSetRevision.revision)
-        )
-    )
+    revs = revisions.all_of(db, ParameterSetRevision.parameter_set_id, row.id)
     return ParameterSetOut(
         id=row.id,
         name=row.name,

@@ -5,8 +5,8 @@ from __future__ import annotations
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from tipover.app import audit
-from tipover.app.common import fetch, json_sha256
+from tipover.app import audit, revisions
+from tipover.app.common import Page, PageParams, fetch, json_sha256, paginate
 from tipover.app.errors import NotFound
 from tipover.app.models import System, SystemRevision
 from tipover.app.systems.schemas import RevisionOut, SystemIn, SystemOut, SystemRevisionOut
@@ -14,15 +14,17 @@ from tipover.core.model.system import load_system
 
 
 def latest_revision(db: Session, system_id: int) -> SystemRevision:
-    rev = db.scalar(
-        select(SystemRevision)
-        .where(SystemRevision.system_id == system_id)
-        .order_by(SystemRevision.revision.desc())
-        .limit(1)
+    return revisions.latest(db, SystemRevision.system_id, system_id, f"no system {system_id}")
+
+
+def revision(db: Session, system_id: int, number: int) -> SystemRevision:
+    return revisions.numbered(
+        db, SystemRevision.system_id, system_id, number, f"system {system_id} has no revision {number}"
     )
-    if rev is None:
-        raise NotFound(f"no system {system_id}")
-    return rev
+
+
+def revision_by_id(db: Session, revision_id: int) -> SystemRevision:
+    return fetch(db, SystemRevision, revision_id, "system revision")
 
 
 def default_system_id(db: Session) -> int:
@@ -34,20 +36,16 @@ def default_system_id(db: Session) -> int:
 
 def create(db: Session, body: SystemIn, user_id: int | None) -> System:
     system = load_system(body.document)  # validates; InputError -> 422
-    row = System(name=system.name)
-    db.add(row)
-    db.flush()
+    row = audit.added(db, System(name=system.name), user_id, "create", "system", name=system.name)
     add_revision(db, row, body, user_id)
-    audit.record(db, user_id, "create", "system", row.id, name=row.name)
     return row
 
 
 def add_revision(db: Session, row: System, body: SystemIn, user_id: int | None) -> SystemRevision:
-    system = load_system(body.document)
-    n = db.scalar(select(func.max(SystemRevision.revision)).where(SystemRevision.system_id == row.id)) or 0
+    row.name = load_system(body.document).name
     rev = SystemRevision(
         system_id=row.id,
-        revision=n + 1,
+        revision=revisions.next_number(db, SystemRevision.system_id, row.id),
         document=body.document,
         sha256=json_sha256(body.document),
         warn_alpha_hat=body.warn_alpha_hat,
@@ -55,24 +53,19 @@ def add_revision(db: Session, row: System, body: SystemIn, user_id: int | None) 
         comment=body.comment,
         created_by=user_id,
     )
-    row.name = system.name
-    db.add(rev)
-    db.flush()
-    if n:
-        audit.record(db, user_id, "revise", "system", row.id, revision=rev.revision)
-    return rev
+    return revisions.store(db, rev, "system", row.id, user_id)
 
 
 def get(db: Session, system_id: int) -> System:
     return fetch(db, System, system_id, "system")
 
 
+def page(db: Session, paging: PageParams) -> Page[SystemOut]:
+    return paginate(db, select(System), [System.id], paging, lambda row: out(db, row))
+
+
 def out(db: Session, row: System) -> SystemOut:
-    revs = list(
-        db.scalars(
-            select(SystemRevision).where(SystemRevision.system_id == row.id).order_by(SystemRevision.revision)
-        )
-    )
+    revs = revisions.all_of(db, SystemRevision.system_id, row.id)
     return SystemOut(
         id=row.id,
         name=row.name,

@@ -4,20 +4,17 @@ from typing import Annotated
 
 import anyio
 from fastapi import Header, Query, Request, Response
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
 
-from tipover.app import blobs
-from tipover.app.common import Id, LimitQ, OffsetQ, Page, SearchQ, UtcDateTime, sort_by
+from tipover.app.common import Id, Page
+from tipover.app.deps import DB, Paging, Reader, Runner
 from tipover.app.disposition import content_disposition
 from tipover.app.errors import Unprocessable
-from tipover.app.gate import api_router
+from tipover.app.gate import api_router, multipart_body
 from tipover.app.models import Trajectory
-from tipover.app.security import DbDep, Principal, Reader, Runner
-from tipover.app.systems.service import default_system_id
+from tipover.app.security import Principal
 from tipover.app.trajectories import service
 from tipover.app.trajectories.multipart import parse_multipart
-from tipover.app.trajectories.schemas import TrajectoryOut
+from tipover.app.trajectories.schemas import TrajectoryOut, TrajectoryQuery
 
 router = api_router(prefix="/trajectories", tags=["trajectories"])
 
@@ -29,25 +26,14 @@ router = api_router(prefix="/trajectories", tags=["trajectories"])
 _UPLOADS = anyio.CapacityLimiter(4)
 _RECEIVING = anyio.Semaphore(4)
 
-UPLOAD_BODY = {
-    "requestBody": {
-        "required": True,
-        "content": {
-            "multipart/form-data": {
-                "schema": {
-                    "type": "object",
-                    "required": ["file"],
-                    "properties": {
-                        "file": {"type": "string", "format": "binary"},
-                        "name": {"type": "string"},
-                    },
-                }
-            },
-            "application/json": {"schema": {"type": "object", "description": "ROS 2 JointTrajectory"}},
-            "text/csv": {"schema": {"type": "string"}},
-        },
-    }
-}
+UPLOAD_BODY = multipart_body(
+    {"file": {"type": "string", "format": "binary"}, "name": {"type": "string"}},
+    required=["file"],
+    also={
+        "application/json": {"schema": {"type": "object", "description": "ROS 2 JointTrajectory"}},
+        "text/csv": {"schema": {"type": "string"}},
+    },
+)
 
 
 @router.post(
@@ -61,7 +47,7 @@ async def upload_trajectory(
     request: Request,
     response: Response,
     who: Runner,
-    db: DbDep,
+    db: DB,
     system_id: Id | None = None,
     name: str | None = None,
     idempotency_key: Annotated[str | None, Header(max_length=200)] = None,
@@ -81,7 +67,7 @@ async def upload_trajectory(
 async def _receive_and_store(
     request: Request,
     who: Principal,
-    db: Session,
+    db: DB,
     system_id: int | None,
     name: str | None,
     idempotency_key: str | None,
@@ -118,13 +104,12 @@ async def _receive_and_store(
             service.check_name(field_name, "name")
             service.check_name(file.filename, "file")
             upload_name = name or field_name or file.filename or "upload"
-        sid = system_id if system_id is not None else default_system_id(db)
         row, created = service.upload(
             db,
             data=data,
             name=upload_name,
             content_type=upload_type,
-            system_id=sid,
+            system_id=system_id,
             user_id=who.user.id,
             idempotency_key=idempotency_key,
             max_samples=settings.max_samples,
@@ -137,48 +122,17 @@ async def _receive_and_store(
     return await anyio.to_thread.run_sync(store, limiter=_UPLOADS)
 
 
-TRAJECTORY_SORT = {
-    c: getattr(Trajectory, c) for c in ("id", "name", "n_samples", "n_joints", "duration_s", "created_at")
-}
-
-
 @router.get("", response_model=Page[TrajectoryOut])
 def list_trajectories(
-    db: DbDep,
-    _: Reader,
-    limit: LimitQ = 50,
-    offset: OffsetQ = 0,
-    name: str | None = None,
-    sha256: str | None = None,
-    created_after: UtcDateTime | None = None,
-    created_before: UtcDateTime | None = None,
-    q: SearchQ = None,
-    sort: Annotated[str | None, Query(max_length=40, description="column, '-column' descending")] = None,
+    db: DB, _: Reader, page: Paging, where: Annotated[TrajectoryQuery, Query()]
 ) -> Page[TrajectoryOut]:
     """Newest first; ``q`` a part of the name in any case (``name``: exact case); ``sort`` one
-    of TRAJECTORY_SORT."""
-    terms = sort_by(db, sort, TRAJECTORY_SORT, Trajectory.id) or [Trajectory.id.desc()]
-    search = q
-    q = select(Trajectory)
-    if search:
-        q = q.where(Trajectory.name.icontains(search, autoescape=True))
-    if name:
-        q = q.where(Trajectory.name.contains(name, autoescape=True))
-    if sha256:
-        q = q.where(Trajectory.sha256 == sha256.lower())
-    if created_after:
-        q = q.where(Trajectory.created_at >= created_after)
-    if created_before:
-        q = q.where(Trajectory.created_at < created_before)
-    total = db.scalar(select(func.count()).select_from(q.subquery())) or 0
-    rows = db.scalars(q.order_by(*terms).limit(limit).offset(offset))
-    return Page(
-        items=[TrajectoryOut.model_validate(r) for r in rows], total=total, limit=limit, offset=offset
-    )
+    of app.trajectories.service.SORTABLE."""
+    return service.page(db, page, where)
 
 
 @router.get("/{trajectory_id}", response_model=TrajectoryOut)
-def get_trajectory(trajectory_id: Id, db: DbDep, _: Reader) -> TrajectoryOut:
+def get_trajectory(trajectory_id: Id, db: DB, _: Reader) -> TrajectoryOut:
     return TrajectoryOut.model_validate(service.get(db, trajectory_id))
 
 
@@ -187,12 +141,12 @@ def get_trajectory(trajectory_id: Id, db: DbDep, _: Reader) -> TrajectoryOut:
     response_class=Response,
     responses={200: {"content": {"application/octet-stream": {}}}},
 )
-def download_original(trajectory_id: Id, db: DbDep, _: Reader) -> Response:
+def download_original(trajectory_id: Id, db: DB, _: Reader) -> Response:
     """The uploaded bytes, unchanged (check them against ``sha256``), as an attachment under
     the trajectory's name (RFC 6266: an ASCII ``filename``, the exact name in ``filename*``)."""
-    row = service.get(db, trajectory_id)
+    row, original = service.original(db, trajectory_id)
     return Response(
-        blobs.get(db, row.original_key),
+        original,
         media_type=row.content_type or "application/octet-stream",
         headers={"Content-Disposition": content_disposition(row.name)},
     )

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from tipover.app.common import Out
+from tipover.app.common import ListQuery, Out, UtcDateTime
 
 
 class TrajectoryOut(Out):
@@ -17,3 +17,13 @@ class TrajectoryOut(Out):
     idempotency_key: str | None
     created_by: int | None
     created_at: datetime
+
+
+class TrajectoryQuery(ListQuery):
+    """``GET /trajectories``: ``q`` a part of the name in any case (``name``: in its case);
+    ``sort`` one of app.trajectories.service.SORTABLE."""
+
+    name: str | None = None
+    sha256: str | None = None
+    created_after: UtcDateTime | None = None
+    created_before: UtcDateTime | None = None

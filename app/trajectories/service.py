@@ -9,19 +9,19 @@ platform path).
 from __future__ import annotations
 
 import hashlib
-import json
 
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from tipover.app import audit, blobs
-from tipover.app.common import fetch
+from tipover.app.common import Page, PageParams, canonical_json, created_between, fetch, paginate, sort_by
 from tipover.app.disposition import control_character
 from tipover.app.errors import Conflict, Unprocessable
 from tipover.app.models import Trajectory
-from tipover.app.systems.service import latest_revision
+from tipover.app.systems.service import default_system_id, latest_revision
 from tipover.app.trajectories.prepare import UploadProcesses, prepare
+from tipover.app.trajectories.schemas import TrajectoryOut, TrajectoryQuery
 
 MAX_NAME = 300
 """Characters of a trajectory's name (the column's size)."""
@@ -68,7 +68,7 @@ def upload(
     data: bytes,
     name: str,
     content_type: str,
-    system_id: int,
+    system_id: int | None,
     user_id: int | None,
     idempotency_key: str | None,
     max_samples: int,
@@ -76,9 +76,11 @@ def upload(
     processes: UploadProcesses | None = None,
 ) -> tuple[Trajectory, bool]:
     """Store one upload; returns (row, created).  A retried upload with the same key returns
-    the first row.  ``release_connection``: the session holds nothing uncommitted, so it may
-    give its connection back while the file is parsed (CPU work, seconds for big files).
-    ``processes``: where to parse it (default: here)."""
+    the first row.  ``system_id``: the system it is for (default: the first system).
+    ``release_connection``: the session holds nothing uncommitted, so it may give its
+    connection back while the file is parsed (CPU work, seconds for big files).  ``processes``:
+    where to parse it (default: here)."""
+    system_id = system_id if system_id is not None else default_system_id(db)
     sha = hashlib.sha256(data).hexdigest()
     if idempotency_key and user_id is not None:
         existing = find_idempotent(db, user_id, idempotency_key, sha)
@@ -90,7 +92,7 @@ def upload(
         "sha256": sha,
         "name": name,
         "fmt": _fmt(name, content_type),
-        "system": (rev.id, rev.sha256, json.dumps(rev.document, sort_keys=True)),
+        "system": (rev.id, rev.sha256, canonical_json(rev.document)),
         "max_samples": max_samples,
         "blob_root": blobs.blob_dir(db),
     }
@@ -127,3 +129,30 @@ def upload(
 
 def get(db: Session, trajectory_id: int) -> Trajectory:
     return fetch(db, Trajectory, trajectory_id, "trajectory")
+
+
+def original(db: Session, trajectory_id: int) -> tuple[Trajectory, bytes]:
+    """The trajectory and the bytes uploaded, unchanged."""
+    row = get(db, trajectory_id)
+    return row, blobs.get(db, row.original_key)
+
+
+SORTABLE = {
+    c: getattr(Trajectory, c) for c in ("id", "name", "n_samples", "n_joints", "duration_s", "created_at")
+}
+"""The list's ``sort`` fields and their columns."""
+
+
+def page(db: Session, paging: PageParams, where: TrajectoryQuery) -> Page[TrajectoryOut]:
+    """The trajectories ``where`` selects (``q``: a part of the name in any case; ``name``: in
+    its case), newest first or by its ``sort`` (one of :data:`SORTABLE`)."""
+    terms = sort_by(db, where.sort, SORTABLE, Trajectory.id) or [Trajectory.id.desc()]
+    query = select(Trajectory)
+    if where.q:
+        query = query.where(Trajectory.name.icontains(where.q, autoescape=True))
+    if where.name:
+        query = query.where(Trajectory.name.contains(where.name, autoescape=True))
+    if where.sha256:
+        query = query.where(Trajectory.sha256 == where.sha256.lower())
+    query = created_between(query, Trajectory.created_at, where.created_after, where.created_before)
+    return paginate(db, query, terms, paging, TrajectoryOut.model_validate)

@@ -27,8 +27,9 @@ from starlette.concurrency import run_in_threadpool
 from websockets.asyncio.client import ClientConnection, unix_connect
 from websockets.exceptions import ConnectionClosed
 
+from tipover.app.deps import Reader
 from tipover.app.errors import BadRequest, Forbidden, NotAuthenticated
-from tipover.app.security import Reader, authenticate
+from tipover.app.security import authenticate
 from tipover.app.viz.live import LiveScene
 from tipover.app.web import viser_client
 

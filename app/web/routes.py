@@ -19,8 +19,8 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.datastructures import QueryParams
 
+from tipover.app.deps import Reader
 from tipover.app.errors import BadRequest, NotFound
-from tipover.app.security import Reader
 from tipover.app.web import viser_client
 
 # the checkout's static/ (app/web/ -> static/) or, installed, tipover/static (tipover/app/web/ -> ...)

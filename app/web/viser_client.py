@@ -23,6 +23,8 @@ import re
 from functools import cache
 from pathlib import Path
 
+from tipover.app.errors import ServerError
+
 POLICY = "; ".join(
     (
         "default-src 'self'",
@@ -46,7 +48,7 @@ _INLINE = "e.textContent=code;"
 _FROM_BLOB = 'e.src=URL.createObjectURL(new Blob([code],{type:"text/javascript"}));'
 
 
-class ViserClientChanged(RuntimeError):
+class ViserClientChanged(ServerError):
     """The installed viser client no longer has the layout this module rewrites."""
 
 

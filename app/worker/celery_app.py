@@ -67,7 +67,7 @@ def run_analysis_task(analysis_id: int) -> str:
 def _record_scene(db: Database, analysis_id: int) -> None:
     """The 3D scene right after the analysis (a Celery worker has no idle loop to do it in);
     a failure is logged and left to the on-demand path of the page."""
-    from tipover.app.analyses.scene import record
+    from tipover.app.viz.stored import record
 
     try:
         record(db, analysis_id)

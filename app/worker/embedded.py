@@ -83,7 +83,7 @@ def _exit_on_timeout() -> None:
 def _record_one_scene(db: Database, failed: set[int]) -> None:
     """Record one pending scene; one that failed is not tried again by this process (the
     page asks for it on demand and shows the error)."""
-    from tipover.app.analyses.scene import next_without_scene, record
+    from tipover.app.viz.stored import next_without_scene, record
 
     aid = next_without_scene(db, exclude=failed)
     if aid is None:

@@ -209,7 +209,7 @@ def test_non_finite_values_are_null_in_json_and_as_stored_in_csv(demo):
 
 @pytest.mark.parametrize("chunk_values", [1, 7, 4096, 10**6])
 def test_encoders_agree_with_the_whole_table_at_any_chunk_size(chunk_values):
-    from tipover.app.analyses.stream import csv_chunks, json_chunks
+    from tipover.app.analyses.timeline_encoding import timeline_csv_chunks, timeline_json_chunks
 
     n = 3001
     rng = np.random.default_rng(chunk_values)
@@ -220,8 +220,8 @@ def test_encoders_agree_with_the_whole_table_at_any_chunk_size(chunk_values):
     cols = {"t": np.arange(n) * 1e-3, "x": x, "edge": rng.integers(1, 7, n), "flag": rng.random(n) < 0.5}
     blob = timeline_to_parquet(cols)
     table = pq.read_table(pa.BufferReader(blob))
-    csv_parts = list(csv_chunks(blob, chunk_values))
-    json_parts = list(json_chunks(blob, chunk_values))
+    csv_parts = list(timeline_csv_chunks(blob, chunk_values))
+    json_parts = list(timeline_json_chunks(blob, chunk_values))
     assert b"".join(csv_parts) == pyarrow_csv(table)
     doc = strict_json(b"".join(json_parts))
     assert doc == expected_json(table)
@@ -233,9 +233,9 @@ def test_encoders_agree_with_the_whole_table_at_any_chunk_size(chunk_values):
 
 
 def test_an_empty_timeline_is_a_header_and_empty_lists():
-    from tipover.app.analyses.stream import csv_chunks, json_chunks
+    from tipover.app.analyses.timeline_encoding import timeline_csv_chunks, timeline_json_chunks
 
     blob = timeline_to_parquet({"t": np.zeros(0), "alpha_hat": np.zeros(0)})
     table = pq.read_table(pa.BufferReader(blob))
-    assert b"".join(csv_chunks(blob)) == pyarrow_csv(table)
-    assert strict_json(b"".join(json_chunks(blob))) == {"t": [], "alpha_hat": []}
+    assert b"".join(timeline_csv_chunks(blob)) == pyarrow_csv(table)
+    assert strict_json(b"".join(timeline_json_chunks(blob))) == {"t": [], "alpha_hat": []}

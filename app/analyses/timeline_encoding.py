@@ -1,4 +1,5 @@
-"""Timeline downloads encoded in bounded chunks, for a ``StreamingResponse``.
+"""The timeline download's encoders: a stored Parquet timeline as CSV or JSON text, in bounded
+chunks, for a ``StreamingResponse``.
 
 A timeline at the sample limit (2·10⁶ rows, 23 columns) is about 350 MB of Parquet, 0.8 GB of
 CSV and 0.9 GB of JSON.  Built whole, ``json.dumps`` held the GIL for ~35 s (the event loop
@@ -44,7 +45,7 @@ def _rows_per_chunk(n_columns: int, chunk_values: int) -> int:
     return max(1, chunk_values // max(1, n_columns))
 
 
-def csv_chunks(blob: bytes, chunk_values: int = CHUNK_VALUES) -> Iterator[bytes]:
+def timeline_csv_chunks(blob: bytes, chunk_values: int = CHUNK_VALUES) -> Iterator[bytes]:
     """The CSV of a stored Parquet timeline (``blob``: :func:`app.storage.timeline_to_parquet`
     bytes), in chunks of about ``chunk_values`` cells: the header line, then the rows.
 
@@ -66,7 +67,7 @@ def csv_chunks(blob: bytes, chunk_values: int = CHUNK_VALUES) -> Iterator[bytes]
         yield header
 
 
-def json_chunks(blob: bytes, chunk_values: int = CHUNK_VALUES) -> Iterator[bytes]:
+def timeline_json_chunks(blob: bytes, chunk_values: int = CHUNK_VALUES) -> Iterator[bytes]:
     """The JSON of a stored Parquet timeline, ``{"column": [values…], …}`` in the table's
     column order (the layout of ``json.dumps`` of column -> list), in chunks of at most about
     ``chunk_values`` values.
@@ -111,13 +112,13 @@ def _json_values(arr: pa.Array) -> bytes:
     elif pa.types.is_integer(kind) or pa.types.is_boolean(kind):
         text = pc.cast(arr, pa.string())
     else:  # not in an engine timeline; Python's encoder, non-finite floats as null
-        return json.dumps([_finite_or_none(v) for v in arr.to_pylist()])[1:-1].encode()
+        return json.dumps([_null_if_not_finite(v) for v in arr.to_pylist()])[1:-1].encode()
     text = pc.fill_null(text, "null")
     one_list = pa.ListArray.from_arrays(pa.array([0, len(text)], pa.int32()), text)
     return pc.binary_join(one_list, ", ")[0].as_buffer().to_pybytes()
 
 
-def _finite_or_none(v: Any) -> Any:
+def _null_if_not_finite(v: Any) -> Any:
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 

@@ -1,6 +1,7 @@
-"""Recorded 3D scenes of finished analyses: built from the stored records, made once, kept.
+"""The scene of a stored analysis: its :class:`SceneInput` from the database records (for the
+recording and the live viewer), and its ``.viser`` recording, made once and kept.
 
-A scene is made by an embedded worker when it has no analysis to run (so recordings never
+A recording is made by an embedded worker when it has no analysis to run (so recordings never
 slow analyses down), by a Celery worker right after the analysis, or on the first request
 for it.  Whoever is first stores it; the others' identical recording is dropped.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import viser
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
@@ -26,14 +28,14 @@ from tipover.app.models import (
     Trajectory,
 )
 from tipover.app.storage import timeline_from_parquet, trajectory_from_npz
+from tipover.app.viz.recording import record_scene
+from tipover.app.viz.scene import SceneInput
 
 log = logging.getLogger("tipover.scene")
 
 
-def scene_input(db: Session, analysis: Analysis):  # type: ignore[no-untyped-def]
-    """The viz package's SceneInput of a done analysis (exactly the inputs it was run on)."""
-    from tipover.app.viz.scene import SceneInput
-
+def scene_input(db: Session, analysis: Analysis) -> SceneInput:
+    """The SceneInput of a done analysis (exactly the inputs it was run on)."""
     traj = db.get(Trajectory, analysis.trajectory_id)
     sysrev = db.get(SystemRevision, analysis.system_revision_id)
     prev = db.get(ParameterSetRevision, analysis.parameter_set_revision_id)
@@ -59,10 +61,6 @@ def scene_input(db: Session, analysis: Analysis):  # type: ignore[no-untyped-def
 def record(db: Database, analysis_id: int) -> bytes | None:
     """The stored recording of a done analysis, made now if there is none; None if the
     analysis is not done."""
-    import viser
-
-    from tipover.app.viz.recording import record_scene
-
     with db.session() as s:
         existing = s.get(AnalysisScene, analysis_id)
         if existing is not None:
