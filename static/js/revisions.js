@@ -1,5 +1,6 @@
 // Revisioned records (systems, parameter sets): list revisions, view one, diff two, add one;
-// and the pieces the list pages share (state in the URL query, search, sortable headers, pager).
+// and the pieces the list pages share (state in the URL query, loading, search, sortable
+// headers, pager).
 import { api } from "./api.js";
 import { fmtTime, h, problemView, toast } from "./dom.js";
 
@@ -26,6 +27,32 @@ export function listQuery(state, extra = {}) {
   const p = new URLSearchParams(extra);
   for (const [k, v] of Object.entries(state)) if (v !== "") p.set(k, v);
   return p;
+}
+
+// A list's loader: `load(push)` saves the state in the URL, asks the API for `path` with the
+// list's query (and `extra()`), and hands the page to `show(page, current)` unless a newer load
+// started meanwhile (`current()` says whether one has since, for a show that waits on more);
+// `cancel()`, when the page is left, drops what is on its way.
+export function listLoader(path, state, save, show, extra = () => ({})) {
+  let seq = 0;
+  async function load(push = false) {
+    save(push);
+    const mine = ++seq;
+    const page = await api(`${path}?${listQuery(state, extra())}`);
+    if (mine === seq) await show(page, () => mine === seq);
+  }
+  return { load, cancel: () => { seq++; } };
+}
+
+// A page of a list as a table (class `list <name>`) with sortable headers, `row(item)` per
+// item, and the pager; a sort or a page sets the state and calls `reload(true)`.
+export function listTable(page, { name, what, columns, state, reload, row }) {
+  return [
+    h("div", { class: "table-wrap" }, h("table", { class: `list ${name}` },
+      sortHeaders(columns, state.sort, (s) => { state.sort = s; state.offset = 0; reload(true); }),
+      h("tbody", {}, page.items.map(row)))),
+    pager(page, what, (off) => { state.offset = off; reload(true); }),
+  ];
 }
 
 // A search box that narrows the list as one types (debounced).

@@ -3,7 +3,7 @@
 import { api } from "../api.js";
 import { badge, empty, fmt, fmtTime, h, link, verdictBadge } from "../dom.js";
 import { trajectoryNames } from "../names.js";
-import { listQuery, listState, pager, searchBox, sortHeaders } from "../revisions.js";
+import { listLoader, listState, listTable, searchBox } from "../revisions.js";
 
 const PAGE = 50;
 const COLUMNS = [["#", "id"], ["Trajectory", "trajectory_name"], ["Verdict", "status"], ["min α̂", "min_alpha_hat", "num"],
@@ -26,13 +26,11 @@ export async function render(root) {
       select("flagged", "Flagged", [["", "any"], ["true", "flagged only"], ["false", "not flagged"]])),
     body);
 
-  let timer = null, seq = 0;
-  async function load(push = false) {
-    save(push);
-    const mine = ++seq;
-    const page = await api("/analyses?" + listQuery(state, state.sort ? {} : { order: "flagged_first" }));
+  let timer = null;
+  const flaggedFirst = () => (state.sort ? {} : { order: "flagged_first" });
+  const { load, cancel } = listLoader("/analyses", state, save, async (page, current) => {
     const names = await trajectoryNames(page.items.map((a) => a.trajectory_id));
-    if (mine !== seq) return; // a newer search or sort is on its way
+    if (!current()) return; // a newer search or sort is on its way
     clearTimeout(timer);
     if (!page.items.length) {
       body.replaceChildren(empty(state.q || state.verdict || state.review_state || state.flagged
@@ -42,13 +40,10 @@ export async function render(root) {
     }
     body.replaceChildren(
       h("p", { class: "muted small sort-note" }, state.sort ? "" : "Failed first (with the reason), then waiting for review, then flagged; press a column to sort by it."),
-      h("div", { class: "table-wrap" }, h("table", { class: "list analyses" },
-        sortHeaders(COLUMNS, state.sort, (s) => { state.sort = s; state.offset = 0; load(true); }),
-        h("tbody", {}, page.items.map((a) => row(a, names))))),
-      pager(page, "analyses", (off) => { state.offset = off; load(true); }));
+      ...listTable(page, { name: "analyses", what: "analyses", columns: COLUMNS, state, reload: load, row: (a) => row(a, names) }));
     const busy = page.items.some((a) => a.status === "queued" || a.status === "running");
     if (busy) timer = setTimeout(() => load(false), 1500);
-  }
+  }, flaggedFirst);
 
   function row(a, names) {
     const s = a.summary || {};
@@ -73,5 +68,5 @@ export async function render(root) {
   }
 
   await load(false);
-  return () => { clearTimeout(timer); seq++; };
+  return () => { clearTimeout(timer); cancel(); };
 }

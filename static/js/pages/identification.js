@@ -3,6 +3,7 @@
 // against the offending line.  Below it, the past runs.
 import { api, upload } from "../api.js";
 import { empty, fmt, fmtTime, h, link, problemView, toast } from "../dom.js";
+import { offendingLine } from "../source.js";
 
 const PAGE = 50;
 
@@ -97,26 +98,4 @@ async function formCard(ctx) {
   h("div", { class: "row" }, h("label", { class: "check" }, physical, " physically consistent fit (masses and diagonal inertias ≥ 0)")),
   progress, button, result);
   return form;
-}
-
-// The line an error points at (in the file it names), with its neighbours.
-async function offendingLine(files, err) {
-  const e = (err.problem?.errors || []).find((x) => Number.isInteger(x.row) && x.source);
-  const file = e && files.find((f) => f.name === e.source);
-  if (!file || file.size > 50 * 2 ** 20) return "";
-  const lines = (await file.text()).split(/\r?\n/);
-  const i = e.row - 1;
-  if (i < 0 || i >= lines.length) return "";
-  const header = lines.find((l) => l.trim() && !l.startsWith("#"))?.split(",").map((c) => c.trim()) || [];
-  const col = e.column ? header.indexOf(e.column) : -1;
-  const rows = [];
-  for (let k = Math.max(0, i - 2); k < Math.min(lines.length, i + 3); k++) {
-    let text = lines[k];
-    if (k === i && col >= 0) {
-      const cells = text.split(",");
-      text = h("span", {}, cells.slice(0, col).join(",") + (col ? "," : ""), h("mark", {}, cells[col] ?? ""), col + 1 < cells.length ? "," + cells.slice(col + 1).join(",") : "");
-    }
-    rows.push(h("div", { class: k === i ? "bad" : "" }, h("span", { class: "ln" }, String(k + 1)), text));
-  }
-  return h("figure", { class: "source" }, h("figcaption", {}, `${file.name}, line ${e.row}${e.column ? `, column ${e.column}` : ""}`), h("pre", {}, rows));
 }

@@ -1,7 +1,7 @@
 // Review history: every decision, newest first; search by trajectory or reviewer, sort, pages.
 import { api } from "../api.js";
 import { badge, empty, fmtTime, h, link } from "../dom.js";
-import { listQuery, listState, pager, searchBox, sortHeaders } from "../revisions.js";
+import { listLoader, listState, listTable, searchBox } from "../revisions.js";
 
 const PAGE = 50;
 const COLUMNS = [["When", "created_at"], ["Reviewer", "username"], ["Decision", "decision"], ["Analysis", "analysis_id"],
@@ -18,24 +18,17 @@ export async function render(root) {
   root.append(h("div", { class: "page-head" }, h("h1", {}, "Review history")),
     h("form", { class: "filters", role: "search", onsubmit: (e) => e.preventDefault() }, search, decision),
     h("section", { class: "card" }, out));
-  let seq = 0;
-  async function load(push) {
-    save(push);
-    const mine = ++seq;
-    const page = await api("/reviews?" + listQuery(state));
-    if (mine !== seq) return;
+  const { load, cancel } = listLoader("/reviews", state, save, (page) => {
     if (!page.items.length) {
       out.replaceChildren(state.q || state.decision ? empty("No review matches.")
         : empty("No reviews yet.", h("p", {}, link("/analyses?review_state=pending", "Flagged analyses waiting for review"))));
       return;
     }
-    out.replaceChildren(h("div", { class: "table-wrap" }, h("table", { class: "list reviews" },
-      sortHeaders(COLUMNS, state.sort, (x) => { state.sort = x; state.offset = 0; load(true); }),
-      h("tbody", {}, page.items.map((r) => h("tr", { "data-id": r.id }, h("td", {}, fmtTime(r.created_at)), h("td", { class: "name" }, r.username),
+    out.replaceChildren(...listTable(page, { name: "reviews", what: "reviews", columns: COLUMNS, state, reload: load,
+      row: (r) => h("tr", { "data-id": r.id }, h("td", {}, fmtTime(r.created_at)), h("td", { class: "name" }, r.username),
         h("td", {}, badge(r.decision)), h("td", {}, link(`/analyses/${r.analysis_id}`, `#${r.analysis_id}`)),
-        h("td", {}, link(`/trajectories/${r.trajectory_id}`, r.trajectory_name)), h("td", { class: "comment" }, r.comment || "–")))))),
-    pager(page, "reviews", (off) => { state.offset = off; load(true); }));
-  }
+        h("td", {}, link(`/trajectories/${r.trajectory_id}`, r.trajectory_name)), h("td", { class: "comment" }, r.comment || "–")) }));
+  });
   await load(false);
-  return () => { seq++; };
+  return cancel;
 }

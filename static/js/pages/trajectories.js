@@ -2,7 +2,8 @@
 // validation errors shown against the offending line), and the list (search, sort, pages).
 import { api, upload } from "../api.js";
 import { empty, fmt, fmtTime, h, link, problemView, toast } from "../dom.js";
-import { listQuery, listState, pager, searchBox, sortHeaders } from "../revisions.js";
+import { listLoader, listState, listTable, searchBox } from "../revisions.js";
+import { offendingLine } from "../source.js";
 
 const PAGE = 50;
 const COLUMNS = [["#", "id"], ["Name", "name"], ["Samples", "n_samples", "num"], ["Duration (s)", "duration_s", "num"],
@@ -18,31 +19,24 @@ export async function render(root, _params, ctx) {
   const search = searchBox("search", "Search by name", state.q, (v) => { state.q = v; state.offset = 0; load(false); });
   root.append(h("section", { class: "card", "aria-label": "trajectories" },
     h("div", { class: "list-head" }, h("h2", {}, "Uploaded"), h("form", { role: "search", onsubmit: (e) => e.preventDefault() }, search)), list));
-  let seq = 0;
-  async function load(push) {
-    save(push);
-    const mine = ++seq;
-    const page = await api("/trajectories?" + listQuery(state));
-    if (mine !== seq) return;
+  const { load, cancel } = listLoader("/trajectories", state, save, (page) => {
     if (!page.items.length) {
       list.replaceChildren(state.q ? empty(`No trajectory has “${state.q}” in its name.`)
         : empty("No trajectory uploaded yet.", h("p", { class: "muted" }, "CSV with t, q1…qn (rad, s; optional qd, qdd) or ROS 2 / MoveIt JSON.")));
       return;
     }
-    list.replaceChildren(h("div", { class: "table-wrap" }, h("table", { class: "list trajectories" },
-      sortHeaders(COLUMNS, state.sort, (x) => { state.sort = x; state.offset = 0; load(true); }),
-      h("tbody", {}, page.items.map((t) => h("tr", { "data-id": t.id },
+    list.replaceChildren(...listTable(page, { name: "trajectories", what: "trajectories", columns: COLUMNS, state, reload: load,
+      row: (t) => h("tr", { "data-id": t.id },
         h("td", {}, link(`/trajectories/${t.id}`, `#${t.id}`)),
         h("td", { class: "name" }, link(`/trajectories/${t.id}`, t.name)),
         h("td", { class: "num" }, t.n_samples.toLocaleString()),
         h("td", { class: "num" }, fmt(t.duration_s, 4)),
         h("td", { class: "num" }, t.n_joints),
         h("td", {}, (t.derived || []).join(", ") || "–"),
-        h("td", {}, fmtTime(t.created_at))))))),
-    pager(page, "trajectories", (off) => { state.offset = off; load(true); }));
-  }
+        h("td", {}, fmtTime(t.created_at))) }));
+  });
   await load(false);
-  return () => { seq++; };
+  return cancel;
 }
 
 function uploadCard(systems, ctx) {
@@ -84,7 +78,7 @@ function uploadCard(systems, ctx) {
         ctx.navigate(`/trajectories/${t.id}`);
       }
     } catch (err) {
-      result.replaceChildren(problemView(err), await offendingLine(file, err));
+      result.replaceChildren(problemView(err), await offendingLine([file], err));
     } finally {
       button.disabled = false; progress.hidden = true;
     }
@@ -94,26 +88,4 @@ function uploadCard(systems, ctx) {
       h("label", { class: "check" }, analyse, " analyse right after the upload")),
     progress, button, result);
   return form;
-}
-
-// The line of the file an error points at, with its neighbours, so the fix is obvious.
-async function offendingLine(file, err) {
-  const e = (err.problem?.errors || []).find((x) => Number.isInteger(x.row));
-  if (!e || file.size > 50 * 2 ** 20) return "";
-  const lines = (await file.text()).split(/\r?\n/);
-  const i = e.row - 1;
-  if (i < 0 || i >= lines.length) return "";
-  const from = Math.max(0, i - 2), to = Math.min(lines.length, i + 3);
-  const header = lines[0].split(",");
-  const col = e.column ? header.indexOf(e.column) : -1;
-  const rows = [];
-  for (let k = from; k < to; k++) {
-    let text = lines[k];
-    if (k === i && col >= 0) {
-      const cells = text.split(",");
-      text = h("span", {}, cells.slice(0, col).join(",") + (col ? "," : ""), h("mark", {}, cells[col] ?? ""), col + 1 < cells.length ? "," + cells.slice(col + 1).join(",") : "");
-    }
-    rows.push(h("div", { class: k === i ? "bad" : "" }, h("span", { class: "ln" }, String(k + 1)), text));
-  }
-  return h("figure", { class: "source" }, h("figcaption", {}, `${file.name}, line ${e.row}${e.column ? `, column ${e.column}` : ""}`), h("pre", {}, rows));
 }
