@@ -3,7 +3,8 @@
 The task only carries an analysis id; the row is the truth (``app.worker.jobs``).  ``acks_late``
 and ``reject_on_worker_lost`` make a killed worker's message come back; the API process also
 re-sends ids whose lease expired or that sat queued too long (a lost message), and the claim
-makes any duplicate delivery a no-op.
+makes any duplicate delivery a no-op.  Each pool process gets the embedded workers' settings
+before its first task (``app.worker.process``: nice, one kernel thread, kernels warmed up).
 
 Run a worker: ``tipover worker`` (with TIPOVER_WORKER=celery, TIPOVER_DATABASE_URL, TIPOVER_BROKER_URL).
 """
@@ -16,9 +17,11 @@ import socket
 from functools import lru_cache
 
 from celery import Celery
+from celery.signals import worker_process_init
 
 from tipover.app.config import Settings
 from tipover.app.db import Database
+from tipover.app.worker.process import WARM_UP_TIMEOUT_S, prepare_worker_process
 
 settings = Settings()
 QUEUE = "tipover-analyses"
@@ -31,10 +34,18 @@ celery.conf.update(
     broker_transport_options={"visibility_timeout": max(4 * settings.lease_s, 60)},
     broker_connection_retry_on_startup=True,
     task_ignore_result=True,
+    worker_proc_alive_timeout=WARM_UP_TIMEOUT_S,  # a pool process warms up before it is up
 )
 
 
 log = logging.getLogger("tipover.worker")
+
+
+@worker_process_init.connect
+def _prepare_pool_process(**_: object) -> None:
+    """Each pool process gets an embedded worker's settings (nice, one kernel thread, kernels
+    warmed up) before it takes a task."""
+    prepare_worker_process()
 
 
 @lru_cache(maxsize=1)
@@ -44,21 +55,14 @@ def _db() -> Database:
 
 @celery.task(name="tipover.run_analysis")
 def run_analysis_task(analysis_id: int) -> str:
-    from tipover.app.worker.jobs import claim, run_analysis
+    from tipover.app.worker.jobs import claim, run_job
 
     s = Settings()
     db = _db()
     worker_id = f"{socket.gethostname()}:{os.getpid()}:celery"
     if not claim(db, analysis_id, worker_id, s.lease_s):
         return "skipped"  # finished already, or a live worker holds it
-    status = run_analysis(
-        db,
-        analysis_id,
-        worker_id,
-        lease_s=s.lease_s,
-        max_attempts=s.max_attempts,
-        timeout_s=s.analysis_timeout_s,
-    )
+    status = run_job(db, analysis_id, worker_id, s)
     if status == "done":
         _record_scene(db, analysis_id)
     return status

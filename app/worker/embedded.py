@@ -19,7 +19,8 @@ from multiprocessing.synchronize import Event
 
 from tipover.app.config import Settings
 from tipover.app.db import Database
-from tipover.app.worker.jobs import claim_next, run_analysis
+from tipover.app.worker.jobs import claim_next, run_job
+from tipover.app.worker.process import prepare_worker_process
 
 log = logging.getLogger("tipover.worker")
 POLL_S = 0.1
@@ -55,14 +56,8 @@ def worker_loop(
                     _record_one_scene(db, failed_scenes)
                 time.sleep(POLL_S)
                 continue
-            status = run_analysis(
-                db,
-                aid,
-                worker_id,
-                lease_s=settings.lease_s,
-                max_attempts=settings.max_attempts,
-                timeout_s=settings.analysis_timeout_s,
-                on_timeout=_exit_on_timeout if parent_pid is not None else None,
+            status = run_job(
+                db, aid, worker_id, settings, _exit_on_timeout if parent_pid is not None else None
             )
             log.info("analysis %s: %s", aid, status)
             idle_since = time.monotonic()
@@ -115,19 +110,9 @@ def _exit_with_parent() -> None:
 
 def _child(settings: Settings, name: str, stop: Event, parent_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us through `stop`
-    # batch work yields the cores to the API process: reads stay fast while analyses run
-    os.nice(10)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     _exit_with_parent()
-    import numba
-
-    from tipover.core.analysis import warm_up
-    from tipover.core.model.system import load_system
-
-    # parallelism comes from the worker processes (one per core by default); kernel threads
-    # on top of them would only oversubscribe the cores
-    numba.set_num_threads(1)
-    warm_up(load_system())
+    prepare_worker_process()  # nice, one kernel thread, warm-up: as a Celery worker's
     worker_loop(settings, name, stop, parent_pid, record_scenes=True)
 
 

@@ -21,6 +21,7 @@ from typing import Any
 from sqlalchemy import or_, select, update
 
 from tipover.app import blobs
+from tipover.app.config import Settings
 from tipover.app.db import Database
 from tipover.app.errors import StorageError
 from tipover.app.models import (
@@ -222,6 +223,26 @@ def run_analysis(
     values = outcome.row_values | {"status": "done", "progress": 1.0, "compute_s": time.perf_counter() - t0}
     result = (outcome.timeline, outcome.columns)
     return "done" if _finish(db, analysis_id, worker_id, values, result) else "lost"
+
+
+def run_job(
+    db: Database,
+    analysis_id: int,
+    worker_id: str,
+    settings: Settings,
+    on_timeout: Callable[[], None] | None = None,
+) -> str:
+    """:func:`run_analysis` with the lease, attempts and timeout of ``settings`` (what every
+    worker, embedded or Celery, runs for a claimed id)."""
+    return run_analysis(
+        db,
+        analysis_id,
+        worker_id,
+        lease_s=settings.lease_s,
+        max_attempts=settings.max_attempts,
+        timeout_s=settings.analysis_timeout_s,
+        on_timeout=on_timeout,
+    )
 
 
 def expired(db: Database) -> list[int]:

@@ -1,10 +1,11 @@
 """Celery scale-out with real processes: Redis broker, PostgreSQL, ``tipover serve`` as the API
 (its maintenance loop re-sends analyses whose lease expired) and ``tipover worker`` processes.
 
-A pool child is killed mid-analysis, then a worker's main process (its pool children die with
-it); every id is also delivered once more, and one analysis is never sent at all (only the
-API's re-send loop delivers it); a second worker must finish every analysis exactly once, and
-the ones killed mid-analysis must have been claimed again (attempts > 1).
+Once its pool processes have warmed up, a pool child is killed mid-analysis, then a worker's
+main process (its pool children die with it); every id is also delivered once more, and one
+analysis is never sent at all (only the API's re-send loop delivers it); a second worker must
+finish every analysis exactly once, and the ones killed mid-analysis must have been claimed
+again (attempts > 1).
 Redis DB ``TIPOVER_TEST_REDIS`` (default /15) is flushed before and after.
 """
 
@@ -118,6 +119,10 @@ def test_killed_celery_workers_finish_every_analysis_once(tmp_path, request, red
 
         def pool() -> list[int]:
             return [k for k in children(first.pid) if alive(k)]
+
+        # its pool processes load (on a cold cache: compile) the kernels before their first task
+        log = tmp_path / "worker-1.log"
+        wait_until("worker-1's pool to warm up", 300, lambda: log.read_text().count(" ready: nice ") == 2)
 
         def kill_a_child() -> list[int]:
             kids = pool()
