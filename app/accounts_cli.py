@@ -4,7 +4,8 @@
 - ``tipover user password NAME [--stdin]``: set or reset a password (asked twice on the
   terminal, or one line from standard input with ``--stdin``; at least 8 characters);
 - ``tipover user login-link NAME [--minutes M] [--base-url URL]``: print a fresh one-time login
-  link (an admin who lost the first start's link gets back in with it).
+  link (an admin who lost the first start's link gets back in with it); the link starts with
+  ``--base-url``, else ``TIPOVER_PUBLIC_URL``, else http://127.0.0.1:8000.
 
 Whoever can run these can read the database anyway (they act on ``TIPOVER_DATA_DIR`` /
 ``TIPOVER_DATABASE_URL`` directly, no login needed).  Bad input: exit code 2 and one line on
@@ -26,10 +27,39 @@ ROLES = ("viewer", "operator", "editor", "admin")  # as app.security.ROLES (not 
 USERNAME = re.compile(r"^[A-Za-z0-9_.@-]{1,100}$")  # as the API's UserIn
 MIN_PASSWORD, MAX_PASSWORD = 8, 1000  # characters, as the API
 DEFAULT_BASE_URL = "http://127.0.0.1:8000"
+WILDCARD_HOSTS = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1", "[::]": "::1"}
+"""Addresses that mean "every interface" (no browser opens them), and what to link to instead."""
 
 
 class CommandError(Exception):
     """What is wrong, as one line for stderr (exit code 2)."""
+
+
+def _url_host(host: str) -> str:
+    return f"[{host}]" if ":" in host and not host.startswith("[") else host
+
+
+def link_base(public_url: str | None, host: str, port: int) -> tuple[str, str | None]:
+    """The address printed links of ``tipover serve --host HOST --port PORT`` start with, and a
+    note to print with them (None: nothing to say).
+
+    ``public_url`` (``TIPOVER_PUBLIC_URL``) when set; else ``http://HOST:PORT``, except that a
+    server bound to every interface (0.0.0.0, ::) gets a loopback address, which a browser on
+    this machine can open, and a note naming TIPOVER_PUBLIC_URL for the address others use."""
+    if public_url:
+        return public_url.rstrip("/"), None
+    if host in WILDCARD_HOSTS:
+        base = f"http://{_url_host(WILDCARD_HOSTS[host])}:{port}"
+        import socket
+
+        note = (
+            f"bound to every interface ({host or '0.0.0.0'}): the links below use "
+            f"{WILDCARD_HOSTS[host]}, which opens on this machine; from another one use this "
+            f"machine's name or address (e.g. http://{socket.gethostname()}:{port}), or set "
+            "TIPOVER_PUBLIC_URL to the address browsers use to have the links printed with it"
+        )
+        return base, note
+    return f"http://{_url_host(host)}:{port}", None
 
 
 def login_link_hint(base: str, data_dir: str | None) -> str:
@@ -42,13 +72,18 @@ def login_link_hint(base: str, data_dir: str | None) -> str:
     return f"log in with your password, or get a one-time login link: {cmd}"
 
 
+def _settings(args: argparse.Namespace) -> Any:
+    from tipover.app.config import Settings
+
+    return Settings(**({"data_dir": args.data_dir} if getattr(args, "data_dir", None) else {}))
+
+
 @contextmanager
 def _session(args: argparse.Namespace) -> Iterator[Any]:
     """A committed-on-success session on the migrated database of ``args``/the environment."""
-    from tipover.app.config import Settings
     from tipover.app.db import Database, check_migrated
 
-    settings = Settings(**({"data_dir": args.data_dir} if getattr(args, "data_dir", None) else {}))
+    settings = _settings(args)
     db = Database(settings)
     try:
         check_migrated(db.engine, settings.sqlalchemy_url)
@@ -137,7 +172,8 @@ def login_link(args: argparse.Namespace) -> int:
             raise CommandError(f"user {args.name!r} is disabled: an admin must enable it first")
         plain = create_login_link(s, user, minutes=args.minutes)
         record(s, None, "create", "login_link", user.id, minutes=args.minutes, via="cli")
-    print(f"{args.base_url.rstrip('/')}/login/{plain}")
+    base = args.base_url or _settings(args).public_url or DEFAULT_BASE_URL
+    print(f"{base.rstrip('/')}/login/{plain}")
     print(f"one-time link for {args.name!r}, valid {args.minutes:g} min", file=sys.stderr)
     return 0
 
@@ -168,7 +204,9 @@ def add_user_parser(sub: argparse._SubParsersAction) -> None:  # type: ignore[ty
     ln = actions.add_parser("login-link", help="print a fresh one-time login link")
     ln.add_argument("name")
     ln.add_argument("--minutes", type=positive_number, default=60.0, help="valid for (default 60)")
-    ln.add_argument("--base-url", default=DEFAULT_BASE_URL, help=f"the service's URL ({DEFAULT_BASE_URL})")
+    ln.add_argument(
+        "--base-url", help=f"the service's URL (default: TIPOVER_PUBLIC_URL, else {DEFAULT_BASE_URL})"
+    )
     ln.set_defaults(run=_guarded(login_link))
     for a in (c, p, ln):
         a.add_argument("--data-dir", help="override TIPOVER_DATA_DIR")

@@ -1,7 +1,8 @@
 """``tipover``: the engine's ``analyze`` plus the service's ``serve``, ``db``, ``token``, ``worker``.
 
 - ``tipover serve [--host 127.0.0.1] [--port 8000]``: migrate, load the demo on first start,
-  print a one-time admin login link, run the API and (embedded mode) the worker processes;
+  print a one-time admin login link (at ``TIPOVER_PUBLIC_URL``, else http://HOST:PORT with a
+  loopback address for 0.0.0.0 / ::), run the API and (embedded mode) the worker processes;
 - ``tipover db upgrade|downgrade [REVISION]``;
 - ``tipover token create --role ROLE --name NAME [--expires-days N]``: a service user NAME
   with ROLE and a token;
@@ -17,7 +18,7 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from tipover.app.accounts_cli import add_user_parser, login_link_hint
+from tipover.app.accounts_cli import add_user_parser, link_base, login_link_hint
 from tipover.core.cli.arguments import EXIT_INPUT, positive_number, run_guarded
 from tipover.core.cli.main import build_parser
 
@@ -57,10 +58,10 @@ def serve(args: argparse.Namespace) -> int:
 
         pool = WorkerPool(settings, settings.workers)
         pool.start()
-    live = _start_live_viewer(app, f"http://{args.host}:{args.port}") if settings.live_viewer else None
+    base, note = link_base(settings.public_url, args.host, args.port)
+    live = _start_live_viewer(app, base) if settings.live_viewer else None
     stop = threading.Event()
     threading.Thread(target=_maintain, args=(app.state, pool, stop), daemon=True).start()
-    base = f"http://{args.host}:{args.port}"
     from tipover.app.web.routes import missing_assets, static_dir
 
     if missing := missing_assets(static_dir(settings.static_dir)):
@@ -69,6 +70,8 @@ def serve(args: argparse.Namespace) -> int:
             "run `make serve`, or `npm ci --prefix static`; the API works without them",
             flush=True,
         )
+    if note:
+        print(note, flush=True)
     print(f"Tipover Review is running: open {base}/  (API docs {base}/api/v1/docs)", flush=True)
     if login:
         print(
@@ -236,7 +239,9 @@ def worker_command(args: argparse.Namespace) -> int:
         )
         return 0
     from tipover.app.worker.embedded import worker_loop
+    from tipover.app.worker.process import prepare_worker_process
 
+    prepare_worker_process()
     worker_loop(settings, "standalone", record_scenes=True)
     return 0
 
@@ -273,6 +278,8 @@ def add_service_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignor
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from pydantic import ValidationError
+
     from tipover.app.errors import NotMigratedError
 
     args = build_parser(extra=(add_service_parsers,)).parse_args(argv)
@@ -280,6 +287,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return run_guarded(args)
     except NotMigratedError as e:
         print(f"tipover: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except ValidationError as e:  # a TIPOVER_* setting: one line, not a traceback
+        if e.title != "Settings":
+            raise
+        for err in e.errors():
+            name = "TIPOVER_" + "_".join(map(str, err["loc"])).upper()
+            msg = err["msg"].removeprefix("Value error, ")
+            print(f"tipover: error: {name}: {msg} (got {err.get('input')!r})", file=sys.stderr)
         return EXIT_INPUT
 
 

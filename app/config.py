@@ -6,7 +6,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -42,6 +42,12 @@ class Settings(BaseSettings):
     lease_s: float = Field(30.0, gt=0, description="a running job whose lease expires is retried")
     max_attempts: int = Field(3, ge=1)
     live_viewer: bool = Field(True, description="the live 3D viewer at /live/, behind the login (false: off)")
+    public_url: str | None = Field(
+        None,
+        description="the address browsers open the service at, e.g. https://tipover.example.org: "
+        "printed links (the login links of `tipover serve` and `tipover user login-link`) use it; "
+        "default http://HOST:PORT of `tipover serve`, with 127.0.0.1 for a server bound to 0.0.0.0",
+    )
     secure_cookies: bool = False
     session_hours: float = 12.0
     login_window_s: float = Field(900.0, gt=0, description="sliding window of the failed-login throttle (s)")
@@ -54,6 +60,16 @@ class Settings(BaseSettings):
     token_max_days: float = Field(
         90.0, gt=0, description="longest lifetime of an API token a non-admin makes for themself (days)"
     )
+
+    @field_validator("public_url")
+    @classmethod
+    def _http_url(cls, v: str | None) -> str | None:
+        if v is None or not v.strip():
+            return None
+        v = v.strip().rstrip("/")
+        if not v.startswith(("http://", "https://")) or len(v.split("://", 1)[1]) == 0:
+            raise ValueError("must be an http:// or https:// URL, e.g. https://tipover.example.org")
+        return v
 
     @cached_property
     def sqlalchemy_url(self) -> str:
