@@ -5,12 +5,13 @@ TIPOVER_PUBLIC_URL set, ``serve`` and ``tipover user login-link`` print links at
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
-import signal
 import subprocess
 import sys
-import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -20,47 +21,31 @@ from tipover.app.accounts_cli import link_base
 from tipover.app.config import Settings
 from tipover.app.security import SESSION_COOKIE
 
-from .test_crash_recovery import free_port
+from .test_crash_recovery import Procs, free_port, wait_until
 
 API = "/api/v1"
 LINK = re.compile(r"(\S+)/login/(\S+)")
 
 
-class Server:
-    """``tipover serve --port PORT ARGS`` until the block ends, once it answers; ``output()``:
-    what it printed so far (its links are printed by the time it answers)."""
+def answers(p: subprocess.Popen[bytes], port: int) -> bool:
+    assert p.poll() is None, f"tipover serve exited with {p.returncode}"
+    with contextlib.suppress(httpx.HTTPError):
+        return httpx.get(f"http://127.0.0.1:{port}{API}/health", timeout=1).status_code == 200
+    return False
 
-    def __init__(self, env: dict[str, str], log: Path, port: int, *args: str) -> None:
-        self.log = log
-        with open(log, "w") as out:
-            self.p = subprocess.Popen(
-                [sys.executable, "-m", "tipover.app.cli", "serve", "--no-demo", "--port", str(port), *args],
-                env=env,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-            )
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and self.p.poll() is None:
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}{API}/health", timeout=1).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        self.stop()
-        raise AssertionError(f"tipover serve did not answer:\n{self.output()}")
 
-    def output(self) -> str:
-        return self.log.read_text()
-
-    def stop(self) -> None:
-        self.p.send_signal(signal.SIGTERM)
-        self.p.wait(30)
-
-    def __enter__(self) -> Server:
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self.stop()
+@contextmanager
+def serving(
+    tmp_path: Path, env: dict[str, str], name: str, port: int, *args: str
+) -> Iterator[Callable[[], str]]:
+    """``tipover serve --no-demo --port PORT ARGS`` while the block runs, from the moment it
+    answers (its links are printed by then); yields what it printed so far, as a function."""
+    with Procs(tmp_path) as procs:
+        p = procs.start(name, ["tipover.app.cli", "serve", "--no-demo", "--port", str(port), *args], env)
+        wait_until(f"{name} to answer", 90, lambda: answers(p, port))
+        yield (tmp_path / f"{name}.log").read_text
+        p.terminate()
+        p.wait(30)
 
 
 def redeem(url: str) -> httpx.Response:
@@ -79,8 +64,8 @@ def env(tmp_path: Path) -> dict[str, str]:
 
 
 def test_a_server_on_every_interface_prints_a_link_that_opens(env, tmp_path):
-    with Server(env, tmp_path / "serve.log", free_port(), "--host", "0.0.0.0") as server:
-        out = server.output()
+    with serving(tmp_path, env, "serve", free_port(), "--host", "0.0.0.0") as output:
+        out = output()
         ((base, token),) = LINK.findall(out)
         ours = [line for line in out.splitlines() if "http" in line and "Uvicorn" not in line]
         assert ours and not any("0.0.0.0:" in line for line in ours), out
@@ -95,8 +80,8 @@ def test_the_public_url_is_in_every_printed_link(env, tmp_path):
     public = f"http://tipover.example:{port}"
     env = env | {"TIPOVER_PUBLIC_URL": public + "/"}
     local = f"http://127.0.0.1:{port}"  # the same server (tipover.example does not resolve here)
-    with Server(env, tmp_path / "first.log", port, "--host", "0.0.0.0") as server:
-        out = server.output()
+    with serving(tmp_path, env, "first", port, "--host", "0.0.0.0") as output:
+        out = output()
         ((base, token),) = LINK.findall(out)
         assert base == public, out
         assert "TIPOVER_PUBLIC_URL" not in out  # nothing to explain: it is set
@@ -111,9 +96,9 @@ def test_the_public_url_is_in_every_printed_link(env, tmp_path):
     assert cli.returncode == 0, cli.stderr
     ((base, token),) = LINK.findall(cli.stdout)
     assert base == public, cli.stdout
-    with Server(env, tmp_path / "later.log", port, "--host", "0.0.0.0") as server:
+    with serving(tmp_path, env, "later", port, "--host", "0.0.0.0") as output:
         assert redeem(f"{local}/login/{token}").status_code == 303
-        assert f"--base-url {public}" in server.output()  # a later start's hint names it too
+        assert f"--base-url {public}" in output()  # a later start's hint names it too
 
 
 @pytest.mark.parametrize(

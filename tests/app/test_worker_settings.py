@@ -10,14 +10,12 @@ import os
 import re
 from pathlib import Path
 
-from celery import Celery
-
 from tipover.app.db import upgrade
 from tipover.app.worker.embedded import WorkerPool
 from tipover.app.worker.process import KERNEL_THREADS, NICE
 
 from .conftest import make_settings
-from .test_celery import QUEUE, redis_url  # noqa: F401  (the fixture)
+from .test_celery import redis_url, send_again  # noqa: F401  (the fixture)
 from .test_crash_recovery import Procs, alive, children, service_env, wait_until
 
 READY = re.compile(r"worker process (\d+) ready: nice (\d+), (\d+) kernel thread\(s\), kernels loaded in")
@@ -57,11 +55,7 @@ def test_celery_pool_processes_get_the_embedded_workers_settings(tmp_path, reque
         assert nice_of(worker.pid) == os.nice(0)  # the main process only hands out tasks
 
         # and then they take tasks (an id that does not exist: claimed by nobody, skipped)
-        client = Celery("test", broker=redis_url)
-        try:
-            client.send_task("tipover.run_analysis", args=(10**6,), queue=QUEUE)
-        finally:
-            client.close()
+        send_again(redis_url, [10**6])
         wait_until("the task to run", 60, lambda: "succeeded" in log.read_text())
         text = log.read_text()
         assert max(text.index(f"worker process {pid} ready") for pid in ready) < text.index("succeeded")
