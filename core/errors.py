@@ -8,6 +8,16 @@ service maps it to a 422 problem+json with the same fields.
 from __future__ import annotations
 
 import re
+from typing import TypedDict
+
+
+class Location(TypedDict, total=False):
+    """Where an :class:`InputError` points, as keyword arguments (``InputError(msg, **where)``)."""
+
+    source: str
+    row: int
+    column: str
+    field: str
 
 
 class InputError(ValueError):

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from tipover.core.errors import InputError
+from tipover.core.errors import InputError, Location
 from tipover.core.model.system import RobotSystem
 
 CSV_MASS = "payload_mass"
@@ -116,7 +116,7 @@ def make_payload(
 
 def parse_payload_option(text: str) -> Payload:
     """``mass,x,y,z,t_grasp[,t_release]`` (kg, m in S_e, s) as given to ``--payload``."""
-    where = {"field": "--payload"}
+    where: Location = {"field": "--payload"}
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
@@ -141,7 +141,7 @@ def payloads_from_json(value: Any, source: str, field: str = "payloads") -> tupl
     out = []
     keys = {"mass", "com", "inertia", "t_grasp", "t_release"}
     for i, item in enumerate(value):
-        where = {"source": source, "field": f"{field}[{i}]"}
+        where: Location = {"source": source, "field": f"{field}[{i}]"}
         if not isinstance(item, dict):
             raise InputError("must be an object {mass, com, t_grasp, t_release}", **where)
         unknown = sorted(set(item) - keys)
