@@ -62,12 +62,13 @@ def serve(args: argparse.Namespace) -> int:
     live = _start_live_viewer(app, base) if settings.live_viewer else None
     stop = threading.Event()
     threading.Thread(target=_maintain, args=(app.state, pool, stop), daemon=True).start()
-    from tipover.app.web.routes import missing_assets, static_dir
+    from tipover.app.web.routes import assets_advice, missing_assets, static_dir
 
-    if missing := missing_assets(static_dir(settings.static_dir)):
+    static = static_dir(settings.static_dir)
+    if missing := missing_assets(static):
         print(
-            "warning: the dashboard's front-end files are missing (" + ", ".join(missing) + "): "
-            "run `make serve`, or `npm ci --prefix static`; the API works without them",
+            f"warning: the dashboard's front-end files are missing ({', '.join(missing)}): "
+            f"{assets_advice(static)}; the API works without them",
             flush=True,
         )
     if note:
@@ -106,34 +107,17 @@ def _start_live_viewer(app, base: str):  # type: ignore[no-untyped-def]
     """The live viser viewer (issue 4 (b)): choose a finished analysis, scrub its motion with
     the α̂ timeline beside it.  Served by the app at ``/live/`` behind the login (security
     issue 12); the viser server itself listens on no TCP port (app/viz/relay.py)."""
-    from sqlalchemy import select
+    from functools import partial
 
-    from tipover.app.models import Analysis, Trajectory
     from tipover.app.viz.live import start_live
-    from tipover.app.viz.stored import scene_input
+    from tipover.app.viz.stored import finished_analyses, finished_scene_input
     from tipover.app.web.live import mount_live
 
     db = app.state.db
-
-    def list_analyses() -> list[tuple[int, str]]:
-        with db.session() as s:
-            rows = s.execute(
-                select(Analysis.id, Trajectory.name, Analysis.verdict)
-                .join(Trajectory, Trajectory.id == Analysis.trajectory_id)
-                .where(Analysis.status == "done")
-                .order_by(Analysis.id.desc())
-                .limit(200)
-            )
-            return [(aid, f"{name} ({verdict})") for aid, name, verdict in rows]
-
-    def load(analysis_id: int):  # type: ignore[no-untyped-def]
-        with db.session() as s:
-            a = s.get(Analysis, analysis_id)
-            assert a is not None and a.status == "done"
-            return scene_input(s, a)
-
     try:
-        live = start_live(list_analyses=list_analyses, load=load)
+        live = start_live(
+            list_analyses=partial(finished_analyses, db), load=partial(finished_scene_input, db)
+        )
     except (OSError, RuntimeError) as exc:  # the rest still runs
         print(f"live 3D viewer not started: {exc}", flush=True)
         return None

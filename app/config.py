@@ -22,7 +22,9 @@ class Settings(BaseSettings):
 
     data_dir: Path = Field(Path("data"), description="SQLite file and other local state")
     static_dir: Path | None = Field(
-        None, description="the dashboard's files with their node_modules (default: the checkout's static/)"
+        None,
+        description="the dashboard's files with their node_modules (default: the installed package's "
+        "tipover/static, in a checkout static/)",
     )
     database_url: str | None = Field(None, description="SQLAlchemy URL; default SQLite in data_dir")
     worker: Literal["embedded", "celery"] = "embedded"

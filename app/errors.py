@@ -188,7 +188,7 @@ def install_handlers(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> Response:
         shell = getattr(request.app.state, "dashboard_shell", None)
-        if exc.status_code == 404 and shell is not None and _wants_a_page(request):
+        if exc.status_code == 404 and shell is not None and shell.is_file() and _wants_a_page(request):
             # a person's browser at an unknown page address: the dashboard's own 404 page
             return FileResponse(shell, status_code=404, headers={"Cache-Control": "no-cache"})
         return problem(exc.status_code, str(exc.detail), str(exc.detail))

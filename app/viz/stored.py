@@ -92,3 +92,25 @@ def next_without_scene(db: Database, exclude: set[int] | frozenset[int] = frozen
             .order_by(Analysis.id.desc())
             .limit(1)
         )
+
+
+def finished_analyses(db: Database, limit: int = 200) -> list[tuple[int, str]]:
+    """(id, "trajectory name (verdict)") of the newest finished analyses, for the live viewer's list."""
+    with db.session() as s:
+        rows = s.execute(
+            select(Analysis.id, Trajectory.name, Analysis.verdict)
+            .join(Trajectory, Trajectory.id == Analysis.trajectory_id)
+            .where(Analysis.status == "done")
+            .order_by(Analysis.id.desc())
+            .limit(limit)
+        )
+        return [(aid, f"{name} ({verdict})") for aid, name, verdict in rows]
+
+
+def finished_scene_input(db: Database, analysis_id: int) -> SceneInput:
+    """The scene input of a finished analysis (the live viewer plays only those)."""
+    with db.session() as s:
+        a = s.get(Analysis, analysis_id)
+        if a is None or a.status != "done":
+            raise LookupError(f"analysis {analysis_id} is not a finished analysis")
+        return scene_input(s, a)
