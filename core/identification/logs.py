@@ -15,19 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 
 from tipover.core.errors import InputError
 from tipover.core.identification.sensor import WRENCH_COLUMNS
 
 # the trajectory reader's CSV machinery, so both kinds of file fail with the same messages
-from tipover.core.motion.csv_reader import (
-    _csv_header,
-    _diagnose_csv,
-    _no_rows_error,
-    _parse_numbers,
-    _record_line,
-)
+from tipover.core.motion.csv_reader import _csv_header, _record_line, numbers_after_header
 from tipover.core.motion.readers import _map_file
 
 MIN_OFFSET_SAMPLES = 10
@@ -80,15 +73,7 @@ def _read(path: str | Path, n_joints: int, source: str | None) -> ForceLog:
     header_line, offset, names = _csv_header(buffer, label)
     expected = ["t", *(f"q{j + 1}" for j in range(n_joints)), *WRENCH_COLUMNS]
     _check_header(names, expected, label, header_line)
-    data = buffer.slice(offset)
-    try:
-        table = _parse_numbers(data, names)
-    except pa.ArrowException as err:
-        raise _diagnose_csv(data, header_line + 1, names, label, str(err)) from None
-    if table.num_rows == 0:
-        raise _no_rows_error(label, header_line)
-    if any(c.null_count for c in table.columns):
-        raise _diagnose_csv(data, header_line + 1, names, label, "empty cell")
+    data, table = numbers_after_header(buffer, offset, header_line, names, label)
     cols = {name: table.column(name).to_numpy() for name in names}
 
     def line_of(i: int) -> int:

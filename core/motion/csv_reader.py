@@ -51,10 +51,12 @@ class _Column:
     degrees: bool
 
 
-def _read_csv(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: str) -> _Samples:
-    n_joints = len(joint_names)
-    header_line, offset, names = _csv_header(buffer, source)
-    columns = _csv_columns(names, n_joints, source, header_line)
+def numbers_after_header(
+    buffer: pa.Buffer, offset: int, header_line: int, names: list[str], source: str
+) -> tuple[pa.Buffer, pa.Table]:
+    """The data lines after the header (from byte ``offset``) and their numbers, one float64
+    column per name; an unparsable or empty cell, or no row at all, is an :class:`InputError`
+    naming the line and column."""
     data = buffer.slice(offset)
     try:
         table = _parse_numbers(data, names)
@@ -64,7 +66,14 @@ def _read_csv(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: str) -
         raise _no_rows_error(source, header_line)
     if any(column.null_count for column in table.columns):
         raise _diagnose_csv(data, header_line + 1, names, source, "empty cell")
+    return data, table
 
+
+def _read_csv(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: str) -> _Samples:
+    n_joints = len(joint_names)
+    header_line, offset, names = _csv_header(buffer, source)
+    columns = _csv_columns(names, n_joints, source, header_line)
+    data, table = numbers_after_header(buffer, offset, header_line, names, source)
     arrays = {
         quantity: _stack(table, [columns[(quantity, j)] for j in range(n_joints)])
         for quantity in _QUANTITIES
