@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import io
 import json
-import math
 from dataclasses import replace
 from typing import Any
 
@@ -34,17 +33,6 @@ from tipover.core.model.payload import Payload, payloads_from_json
 from tipover.core.motion.platform_path import PlatformPath
 from tipover.core.motion.readers import from_arrays
 from tipover.core.motion.trajectory import Trajectory
-
-
-def _payload_doc(p: Payload) -> dict[str, Any]:
-    """One payload in the JSON form of a trajectory file's ``"payloads"`` list."""
-    return {
-        "mass": p.mass,
-        "com": list(p.com_e),
-        "inertia": None if p.inertia_e is None else [list(row) for row in p.inertia_e],
-        "t_grasp": p.t_grasp,
-        "t_release": None if math.isinf(p.t_release) else p.t_release,
-    }
 
 
 def trajectory_to_npz(traj: Trajectory) -> bytes:
@@ -60,7 +48,7 @@ def trajectory_to_npz(traj: Trajectory) -> bytes:
         arrays["platform_kind"] = np.array(traj.platform.kind)
         arrays["platform_values"] = np.asarray(traj.platform.values, dtype=np.float64)
     if traj.payloads:
-        arrays["payloads_json"] = np.array(json.dumps([_payload_doc(p) for p in traj.payloads]))
+        arrays["payloads_json"] = np.array(json.dumps([p.to_json() for p in traj.payloads]))
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     return buf.getvalue()

@@ -37,6 +37,7 @@ CSV_MASS = "payload_mass"
 CSV_COM = ("payload_x", "payload_y", "payload_z")
 CSV_INERTIA = ("payload_ixx", "payload_iyy", "payload_izz", "payload_ixy", "payload_ixz", "payload_iyz")
 CSV_COLUMNS = (CSV_MASS, *CSV_COM, *CSV_INERTIA)
+_SUMMARY_NAMES = {"mass": "mass_kg", "com": "com_e_m", "inertia": "inertia_e"}
 
 
 @dataclass(frozen=True)
@@ -58,15 +59,20 @@ class Payload:
         """(N,) bool: the samples at which the payload is held."""
         return (t >= self.t_grasp) & (t < self.t_release)
 
-    def describe(self) -> dict[str, Any]:
-        """JSON-ready summary entry."""
+    def to_json(self) -> dict[str, Any]:
+        """The payload as an entry of a trajectory file's ``"payloads"`` list (what
+        :func:`payloads_from_json` reads): kg, m in S_e, kg m^2 about the COM in S_e, s."""
         return {
-            "mass_kg": self.mass,
-            "com_e_m": list(self.com_e),
-            "inertia_e": None if self.inertia_e is None else [list(r) for r in self.inertia_e],
+            "mass": self.mass,
+            "com": list(self.com_e),
+            "inertia": None if self.inertia_e is None else [list(r) for r in self.inertia_e],
             "t_grasp": self.t_grasp,
             "t_release": None if math.isinf(self.t_release) else self.t_release,
         }
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready summary entry: :meth:`to_json` with the units in the names."""
+        return {_SUMMARY_NAMES.get(k, k): v for k, v in self.to_json().items()}
 
 
 def make_payload(
