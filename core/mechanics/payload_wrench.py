@@ -15,16 +15,9 @@ from tipover.core.model.system import RobotSystem
 
 
 def payload_wrench(
-    system: RobotSystem,
-    payloads: Sequence[Payload],
-    t: np.ndarray,
-    q: np.ndarray,
-    qd: np.ndarray,
-    qdd: np.ndarray,
-    base: BaseMotion | None = None,
-    *,
-    gravity: bool = True,
-) -> np.ndarray:
+    system: RobotSystem, payloads: Sequence[Payload], t: np.ndarray,
+    q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, base: BaseMotion | None = None, *, gravity: bool = True,
+) -> np.ndarray:  # fmt: skip
     """Base wrench of the held payloads, (N, 6) N and N m in S_0 about its origin.
 
     Each payload is a rigid addition to the last link while held (SPEC §3, exact).

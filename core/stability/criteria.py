@@ -31,7 +31,7 @@ the held payloads.
   beta = min_i beta_i, critical edge = argmin; beta < 0 predicts tip-over.  The moment of
   f_i* at p_c about axis i is M_i, so sign(theta_i) = sign(M_i).
 
-:func:`criteria_timeline` computes them in one compiled pass (:mod:`core.stability.mhs.criteria_kernel`);
+:func:`criteria_timeline` computes them in one compiled pass (:func:`core.kernels.criteria_kernel`);
 the numpy functions below (:func:`system_com_b`, :func:`net_wrench_b`, :func:`zmp_b`,
 :func:`edge_distances_b`, :func:`force_angle`) are the readable reference the tests hold it to.
 
@@ -50,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tipover.core.frames import mdh_transform, wrench_transform
+from tipover.core.kernels import criteria_kernel
 from tipover.core.mechanics.dynamics import base_wrench
 from tipover.core.mechanics.kinematics import forward_kinematics
 from tipover.core.mechanics.payload_wrench import payload_wrench
@@ -58,7 +59,6 @@ from tipover.core.model.payload import Payload
 from tipover.core.model.system import RobotSystem
 from tipover.core.motion.trajectory import Trajectory
 from tipover.core.parameters.parameter_set import ParameterSet
-from tipover.core.stability.criteria_kernel import criteria_kernel
 
 
 def system_com_b(

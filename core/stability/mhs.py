@@ -17,10 +17,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from tipover.core.frames import wrench_transform
+from tipover.core.kernels import mhs_kernel
 from tipover.core.model.system import RobotSystem
 
 
@@ -89,26 +89,6 @@ def mhs(M: np.ndarray, inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.
     return alpha_i, alpha, critical
 
 
-@numba.njit(parallel=True, cache=True, nogil=True)
-def _mhs_kernel(f, H, c, inertia, mm_per_nm, M, alpha_i, alpha, crit, margin_mm):  # pragma: no cover
-    N, m = M.shape
-    stride = 1 if c.shape[0] > 1 else 0
-    for k in numba.prange(N):
-        best, arg = np.inf, 0
-        for i in range(m):
-            v = c[k * stride, i]
-            for j in range(6):
-                v += f[k, j] * H[i, j]
-            a = v * inertia[i] if v > 0 else v / inertia[i]
-            M[k, i] = v
-            alpha_i[k, i] = a
-            if a < best:
-                best, arg = a, i
-        alpha[k] = best
-        crit[k] = arg
-        margin_mm[k] = M[k, arg] * mm_per_nm
-
-
 @dataclass(frozen=True, eq=False)
 class MHSTimeline:
     """M (N, m) N m, alpha_i (N, m), alpha (N,), critical (N,) 0-based edge, margin_mm (N,)."""
@@ -122,7 +102,8 @@ class MHSTimeline:
 
 def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = None) -> MHSTimeline:
     """Edge moments and MHS in one compiled pass: the same numbers as :func:`edge_moments`
-    followed by :func:`mhs`, plus the margin of the critical edge in mm (M / total weight).
+    followed by :func:`mhs`, plus the margin of the critical edge in mm (M / total weight)
+    (:func:`core.kernels.mhs_kernel`).
 
     f_base_0 : (N, 6) base wrench in S_0; lower : (N, m) lower-body moments or None.
     """
@@ -132,7 +113,7 @@ def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = N
     if c.shape not in ((1, m), (N, m)):
         raise ValueError(f"expected `lower` of shape ({N}, {m}), got {c.shape}")
     out = MHSTimeline(np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64), np.empty(N))
-    _mhs_kernel(
+    mhs_kernel(
         f,
         np.ascontiguousarray(em.H),
         c,

@@ -19,13 +19,12 @@ neighbouring samples move together (the same parameters shift the whole timeline
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
-import numba
 import numpy as np
 
+from tipover.core.kernels import band_kernel
 from tipover.core.mechanics.kinematics import BaseMotion
 from tipover.core.model.system import RobotSystem
 from tipover.core.motion.trajectory import Trajectory
@@ -55,25 +54,6 @@ def edge_moment_std(
     H = edge_map(system, params.arm_mass).H
     factor = covariance_factor(params.grouping, cov.std_covariance(), fixed_base=base is None)
     return np.sqrt(edge_moment_variance(system, H, factor, traj.q, traj.qd, traj.qdd, base))
-
-
-@numba.njit(parallel=True, cache=True, nogil=True)
-def _band_kernel(M, sigma, inertia, alpha_nom, z, lo, hi, p_tip, worst):  # pragma: no cover
-    N, m = M.shape
-    for k in numba.prange(N):
-        a_lo, a_hi, ratio, arg = np.inf, np.inf, np.inf, 0
-        for i in range(m):
-            x, s = M[k, i], sigma[k, i]
-            u, v = x - z * s, x + z * s
-            a_lo = min(a_lo, u * inertia[i] if u > 0 else u / inertia[i])
-            a_hi = min(a_hi, v * inertia[i] if v > 0 else v / inertia[i])
-            # Phi(-x/s) is largest where x/s is smallest; s = 0: certain (inf or -inf)
-            rr = x / s if s > 0 else (np.inf if x >= 0 else -np.inf)
-            if rr < ratio:
-                ratio, arg = rr, i
-        lo[k], hi[k] = a_lo / alpha_nom, a_hi / alpha_nom
-        p_tip[k] = 0.5 * math.erfc(ratio / math.sqrt(2.0))
-        worst[k] = arg
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,7 +113,7 @@ def propagate(
     sigma = edge_moment_std(system, params, traj, cov, base)
     N = len(alpha)
     lo, hi, p_sample, worst = np.empty(N), np.empty(N), np.empty(N), np.empty(N, np.int64)
-    _band_kernel(np.ascontiguousarray(M), sigma, inertia, float(alpha_nom), float(z), lo, hi, p_sample, worst)
+    band_kernel(np.ascontiguousarray(M), sigma, inertia, float(alpha_nom), float(z), lo, hi, p_sample, worst)
     risky = (alpha < 0) | (lo < 0)
     edges = np.flatnonzero(np.diff(np.concatenate(([0], risky.view(np.int8), [0]))))
     intervals = []

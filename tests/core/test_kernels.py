@@ -1,0 +1,80 @@
+"""numba's cache cannot go stale across files: every compiled function of core is defined in
+core/kernels.py (its on-disk cache keys a kernel on its own file only, so a helper inlined from
+another file could change without the caller being recompiled)."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import pkgutil
+from pathlib import Path
+
+import numba.core.dispatcher
+
+import tipover.core
+import tipover.core.kernels
+
+CORE = Path(tipover.core.__file__).parent
+KERNELS = "tipover.core.kernels"
+
+
+def _core_modules() -> list[str]:
+    """Every module of tipover.core but the ``__main__`` scripts (importing one runs it)."""
+    modules = pkgutil.walk_packages(tipover.core.__path__, "tipover.core.")
+    return [m.name for m in modules if not m.name.endswith(".__main__")]
+
+
+def test_every_numba_dispatcher_of_core_is_defined_in_core_kernels():
+    found, elsewhere = 0, []
+    for name in _core_modules():
+        module = importlib.import_module(name)
+        for attr, value in vars(module).items():
+            if isinstance(value, numba.core.dispatcher.Dispatcher):
+                found += 1
+                if value.py_func.__module__ != KERNELS:
+                    elsewhere.append(f"{name}.{attr} defined in {value.py_func.__module__}")
+    assert found >= 5, "the walk found no kernels: is tipover.core importable?"
+    assert elsewhere == []
+
+
+def test_no_other_core_file_uses_numba():
+    """Also catches a compiled function defined inside a function or a module no one imports."""
+    bad = []
+    for path in CORE.rglob("*.py"):
+        if path == CORE / "kernels.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [node.module]
+            bad += [f"{path.relative_to(CORE)}:{node.lineno}" for n in names if n.split(".")[0] == "numba"]
+    assert bad == []
+
+
+def test_core_kernels_imports_only_numpy_numba_and_math():
+    tree = ast.parse((CORE / "kernels.py").read_text())
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            imported |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0 and node.module, "no relative imports"
+            imported.add(node.module.split(".")[0])
+    assert imported <= {"__future__", "math", "numba", "numpy"}
+
+
+def test_every_kernel_is_cached_on_disk():
+    """cache=True on every compiled function (else each process compiles them, ~40 s)."""
+    tree = ast.parse((CORE / "kernels.py").read_text())
+    functions = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)]
+    uncached = []
+    for fn in functions:
+        for deco in fn.decorator_list:
+            assert isinstance(deco, ast.Call), f"{fn.name}: numba.njit(...) with its options"
+            options = {k.arg: k.value for k in deco.keywords}
+            if not (isinstance(options.get("cache"), ast.Constant) and options["cache"].value is True):
+                uncached.append(fn.name)
+    assert len(functions) >= 5
+    assert uncached == []
