@@ -71,6 +71,9 @@ def system_com_b(
     """Whole-system COM in S_b (N, 3), m: arm links (from ms and m of ``p_std`` (n, 10) and
     the poses ``q`` (N, n) rad), the payloads held at the sample times ``t`` (N,) s, and the
     lower bodies."""
+    if payloads and t is None:
+        raise ValueError("payloads need the sample times t")
+    times = np.empty(0) if t is None else t
     R, p = forward_kinematics(system, q)
     n = system.n_joints
     first_0 = np.einsum("nkij,kj->ni", R[:, :n], p_std[:, 6:9]) + np.einsum(
@@ -78,7 +81,7 @@ def system_com_b(
     )
     mass = np.full(len(q), float(p_std[:, 9].sum()))
     for pl in payloads:
-        held = pl.mass * pl.held(t)
+        held = pl.mass * pl.held(times)
         first_0 += held[:, None] * (R[:, n] @ np.array(pl.com_e) + p[:, n])
         mass += held
     first_b = first_0 @ system.R_b_0.T + mass[:, None] * system.p_b_0
