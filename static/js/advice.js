@@ -1,7 +1,7 @@
 // "What would be safe?": the advisor's answer for an analysed trajectory (POST /advice):
 // the fastest safe speed, the heaviest safe payload, and MHS / Force-Angle / ZMP side by side.
 import { api } from "./api.js";
-import { fmt, h, problemView } from "./dom.js";
+import { fmt, h, problemView, sentence } from "./dom.js";
 
 const CRITERIA = { mhs: "Moment-Height Stability", force_angle: "Force-Angle (Papadopoulos & Rey)", zmp: "ZMP margin (Huang & Sugano)" };
 
@@ -48,7 +48,7 @@ function render(adv, edgeName, com) {
   }
   const p = adv.payload || {};
   let payload;
-  if (adv.max_payload_kg === null) payload = p.unbounded ? "Any payload at the flange keeps this motion safe." : "No payload is safe: the motion is unsafe even empty-handed.";
+  if (adv.max_payload_kg === null) payload = p.unbounded ? "Any payload at the flange keeps this motion safe." : sentence(p.reason || "no payload is safe");
   else payload = `Heaviest safe payload at the flange (COM ${com.map((x) => fmt(x, 3)).join(", ")} m): ${fmt(adv.max_payload_kg, 4)} kg${at(adv.payload_binding, edgeName)}.`;
   const parts = [h("p", {}, h("strong", {}, "Speed: "), speed), h("p", {}, h("strong", {}, "Payload: "), payload)];
   const rows = adv.criteria?.criteria;

@@ -58,6 +58,12 @@ export function fmt(x, digits = 3) {
 
 export const fmtSigned = (x, d = 3) => (x > 0 ? "+" : "") + fmt(x, d);
 
+// the engine's lower-case clause ("no payload is safe: ...") as a sentence: capital, full stop
+export function sentence(text) {
+  const s = String(text).trim();
+  return s ? `${s[0].toUpperCase()}${s.slice(1)}${/[.!?]$/.test(s) ? "" : "."}` : "";
+}
+
 export function fmtTime(iso) {
   if (!iso) return "–";
   const d = new Date(iso);

@@ -4,7 +4,7 @@
 // run, with the retimed trajectory one click away, and the heaviest safe payload. The unstable
 // intervals and the advisor with other margins are in a collapsed <details>.
 import { API } from "./api.js";
-import { fmt, h } from "./dom.js";
+import { fmt, h, sentence } from "./dom.js";
 import { adviceCard } from "./advice.js";
 
 const DIGITS = 3;
@@ -66,7 +66,9 @@ function payloadLine(adv, edgeName) {
   if (p.max_payload_kg === null || p.max_payload_kg === undefined) {
     if (p.unbounded) return "Any payload at the flange keeps it safe.";
     const v = p.violation;
-    return `No payload at the flange is safe at this speed${v ? `: ${edgeName(v.edge)} tips at ${fmt(v.t, DIGITS)} s even empty-handed` : ""}.`;
+    if (v) return `No payload at the flange is safe at this speed: ${edgeName(v.edge)} tips at ${fmt(v.t, DIGITS)} s even empty-handed.`;
+    // the counterweight it would need breaks another edge: the engine's reason says where
+    return p.reason ? sentence(p.reason) : "No payload at the flange is safe at this speed.";
   }
   const min = p.min_payload_kg > 0 ? ` and at least ${fmt(roundUp(p.min_payload_kg), DIGITS)} kg (it needs a counterweight)` : "";
   return [h("strong", { class: "advice-payload-answer" }, `At most ${fmt(roundDown(p.max_payload_kg), DIGITS)} kg payload`), ` at the flange${min}.`];

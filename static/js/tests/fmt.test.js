@@ -67,3 +67,10 @@ test("the printed value is the value to the stated precision", () => {
     assert.ok(Math.abs(y - x) <= 0.005 * Math.abs(x) + 1e-300, `fmt(${x}) = ${fmt(x)}`);
   }
 });
+
+test("sentence: the engine's lower-case clause becomes a sentence, once", async () => {
+  const { sentence } = await import("../dom.js");
+  assert.equal(sentence("no payload is safe: it tips at t = 0.5 s"), "No payload is safe: it tips at t = 0.5 s.");
+  assert.equal(sentence("Already a sentence."), "Already a sentence.");
+  assert.equal(sentence("  "), "");
+});
