@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from tipover.core.kernels import sincos as sincos  # re-exported: tests hold it to libm
 from tipover.core.kernels import wrench_kernel
 from tipover.core.mechanics.kinematics import BaseMotion, link_motion
 from tipover.core.model.system import RobotSystem

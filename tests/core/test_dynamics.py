@@ -146,7 +146,7 @@ def test_shape_errors_say_what_was_expected(roberta, reference):
 
 @pytest.mark.parametrize("scale", [1e-9, 1.0, 30.0, 1e4, 2e5])
 def test_kernel_sincos_within_one_ulp_of_libm(scale):
-    from tipover.core.mechanics.dynamics import sincos
+    from tipover.core.kernels import sincos
 
     rng = np.random.default_rng(int(scale) + 1)
     x = np.r_[rng.uniform(-scale, scale, 4000), 0.0, -0.0, np.pi / 4, -np.pi / 2, 3 * np.pi / 4]
