@@ -32,10 +32,11 @@ from importlib import resources
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from tipover.core.errors import InputError
 from tipover.core.jsonfile import load_json, parse_json
+from tipover.core.model.tree import KinematicTree, TreeError, TreeSpec, tree_from_mdh, tree_from_spec
 
 F3 = tuple[float, float, float]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
@@ -50,9 +51,22 @@ class _Strict(BaseModel):
 
 
 class ArmSpec(_Strict):
-    dh: list[DHRow] = Field(min_length=1, description="MDH rows [alpha rad, d m, theta_offset rad, r m]")
+    """The arm: an MDH chain (``dh``, ``flange``) or a kinematic tree (``tree``, from a URDF)."""
+
+    dh: list[DHRow] | None = Field(
+        None, min_length=1, description="MDH rows [alpha rad, d m, theta_offset rad, r m]"
+    )
     flange: DHRow = (0.0, 0.0, 0.0, 0.0)
     joint_names: list[str] | None = None
+    tree: TreeSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_form(self) -> ArmSpec:
+        if (self.dh is None) == (self.tree is None):
+            raise ValueError("give the arm either as `dh` (an MDH chain) or as `tree` (from a URDF), not both")
+        if self.tree is not None and self.joint_names is not None:
+            raise ValueError("a tree names its joints itself (arm.tree.bodies[].joint); drop arm.joint_names")
+        return self
 
     @field_validator("joint_names")
     @classmethod
@@ -79,6 +93,9 @@ class BodySpec(_Strict):
     name: str
     mass: FiniteFloat = Field(gt=0, description="kg")
     com: Vec3 = Field(description="centre of mass in S_b, m")
+    inertia: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat] | None = (
+        Field(None, description="Ixx Ixy Ixz Iyy Iyz Izz about the COM, axes of S_b, kg m^2")
+    )
     assumed: bool = Field(False, description="true where the value is an assumption, not data")
     note: str | None = None
 
@@ -127,6 +144,7 @@ class PlatformSpec(_Strict):
         description="kg m^2, one per edge, edge i = point i -> point i+1"
     )
     bodies: list[BodySpec] = Field(default_factory=list)
+    contacts: list[str] | None = Field(None, description="URDF links the polygon was computed from")
     assumptions: list[str] = Field(default_factory=list)
     drive: DriveSpec = DriveSpec()
 
@@ -138,6 +156,10 @@ class SystemSpec(_Strict):
     mount: MountSpec = MountSpec()
     platform: PlatformSpec
     description: str | None = None
+    parameters: dict[str, Any] | None = Field(
+        None, description="default parameter set (a parameter file's content), e.g. a URDF's inertials"
+    )
+    source: dict[str, Any] | None = Field(None, description="where the system came from (URDF, options)")
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,8 +168,10 @@ class RobotSystem:
 
     Attributes
     ----------
-    dh : (n, 4) float      MDH rows [alpha rad, d m, theta_offset rad, r m]
-    flange : (4,) float    fixed MDH row from S_n to the flange S_e
+    tree : the bodies above the platform (:class:`core.model.tree.KinematicTree`): what every
+           kernel walks, for an MDH chain and a URDF tree alike
+    dh : (n, 4) float      MDH rows [alpha rad, d m, theta_offset rad, r m] (None for a tree)
+    flange : (4,) float    fixed MDH row from S_n to the flange S_e (None for a tree)
     R_b_0 : (3, 3), p_b_0 : (3,)   mount: pose of S_0 in S_b
     polygon_b : (m, 3) float, m    support polygon, clockwise seen from above
     edge_inertia : (m,) kg m^2     lower subsystem inertia about edge i (point i -> i+1)
@@ -157,8 +181,9 @@ class RobotSystem:
 
     name: str
     gravity: float
-    dh: np.ndarray
-    flange: np.ndarray
+    tree: KinematicTree
+    dh: np.ndarray | None
+    flange: np.ndarray | None
     joint_names: tuple[str, ...]
     R_b_0: np.ndarray
     p_b_0: np.ndarray
@@ -173,7 +198,23 @@ class RobotSystem:
 
     @property
     def n_joints(self) -> int:
-        return int(self.dh.shape[0])
+        """Joint coordinates of a trajectory (mimic joints follow theirs)."""
+        return self.tree.n_coordinates
+
+    @property
+    def n_bodies(self) -> int:
+        """Moving bodies, one row of standard parameters each (= n_joints for a chain)."""
+        return self.tree.n_bodies
+
+    @property
+    def wrench_frame(self) -> str:
+        """The frame of the base wrench columns: S_0 (MDH) or the URDF's base link (z up)."""
+        return "S_0" if self.dh is not None else self.tree.base_link
+
+    @property
+    def default_parameters(self) -> dict[str, Any] | None:
+        """The parameter document the system file carries (a URDF's inertials), or None."""
+        return self.spec.parameters if self.spec is not None else None
 
     @property
     def n_edges(self) -> int:
@@ -265,10 +306,21 @@ def system_from_spec(spec: SystemSpec, source: str = "system") -> RobotSystem:
             field="platform.edge_inertia",
         )
     poly, inertia = _order_polygon(poly, inertia, source)
-    n = len(spec.arm.dh)
-    names = tuple(spec.arm.joint_names or [f"joint{i + 1}" for i in range(n)])
-    if len(names) != n:
-        raise InputError(f"{len(names)} joint names for {n} DH rows", source=source, field="arm.joint_names")
+    dh = flange = None
+    if spec.arm.dh is not None:
+        n = len(spec.arm.dh)
+        names = tuple(spec.arm.joint_names or [f"joint{i + 1}" for i in range(n)])
+        if len(names) != n:
+            raise InputError(f"{len(names)} joint names for {n} DH rows", source=source, field="arm.joint_names")
+        dh, flange = np.array(spec.arm.dh, dtype=float), np.array(spec.arm.flange, dtype=float)
+        tree = tree_from_mdh(dh, flange, names)
+    else:
+        assert spec.arm.tree is not None  # the spec's validator: one of the two
+        try:
+            tree = tree_from_spec(spec.arm.tree)
+        except TreeError as e:
+            raise InputError(str(e), source=source, field=e.field) from e
+        names = tree.coordinate_names
     bodies = spec.platform.bodies
     assumptions = list(spec.platform.assumptions)
     assumptions += [f"{b.name}: {b.note or 'centre of mass assumed'}" for b in bodies if b.assumed]
@@ -281,8 +333,9 @@ def system_from_spec(spec: SystemSpec, source: str = "system") -> RobotSystem:
     return RobotSystem(
         name=spec.name,
         gravity=float(spec.gravity),
-        dh=ro(spec.arm.dh),
-        flange=ro(spec.arm.flange),
+        tree=tree,
+        dh=None if dh is None else ro(dh),
+        flange=None if flange is None else ro(flange),
         joint_names=names,
         R_b_0=ro(spec.mount.R_b_0),
         p_b_0=ro(spec.mount.p_b_0),
