@@ -106,7 +106,7 @@ def warm_up(system: RobotSystem) -> None:
     in a thread while pyarrow parses the trajectory file (which releases the GIL).
     """
     z = np.zeros((1, system.n_joints))
-    f = base_wrench(system, np.zeros((system.n_joints, 10)), z, z, z)
+    f = base_wrench(system, np.zeros((system.n_bodies, 10)), z, z, z)
     mhs_timeline(EdgeMap(np.zeros((1, 6)), np.zeros(1), np.ones(1), 1.0), f)
 
 

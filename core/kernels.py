@@ -1,23 +1,25 @@
-"""Every compiled (numba) function of core, in this one module.
+"""The compiled (numba) functions of core that walk the robot's kinematic tree.
 
 numba's on-disk cache (``cache=True``) keys a kernel on the file it is defined in: an edit of a
 helper imported from another file leaves the cached machine code of its callers stale.  So the
-kernels and the helpers they inline live here, importing nothing but numpy, numba and math; the
+kernels and the helpers they inline live here, importing nothing but numpy, numba and math
+(the kernels over the polygon's edges, which walk no joints, are :mod:`core.edge_kernels`); the
 Python wrappers that check shapes and units stay in their modules: :func:`wrench_kernel` under
 ``core.mechanics.dynamics.base_wrench``, :func:`variance_kernel` under
-``core.stability.edge_variance.edge_moment_variance``, :func:`criteria_kernel` under
-``core.stability.criteria.criteria_timeline``, :func:`mhs_kernel` under
-``core.stability.mhs.mhs_timeline`` and :func:`band_kernel` under ``core.stability.uncertainty.propagate``.
+``core.stability.edge_variance.edge_moment_variance``, :func:`com_kernel` under
+``core.stability.criteria.criteria_timeline``.
 
-The forward recursion over the MDH joints is written once (:func:`_joint`, :func:`_pose_step`,
-:func:`_motion_step`) and inlined into the three kernels that walk the arm.  In the helpers a
-3-vector is a tuple ``(x, y, z)``, a 3 x 3 matrix a row-major 9-tuple, and the state of frame
-S_i flat tuples (numba's parfor analysis rejects an inlined function that returns a tuple of
-tuples): a joint ``(sin theta, cos theta, cos alpha, sin alpha, p)``, p the origin of S_i in
-S_{i-1} (m); a pose ``(R_0_i row-major, o_0_i)`` (m); a motion ``(w, dw, dv)`` in S_i (rad/s,
-rad/s^2, m/s^2).  Inlined, they compile to the scalar code written out (LLVM keeps the tuples in
-registers).  Each kernel keeps its floating-point flags: only :func:`variance_kernel` and
-:func:`_project` are ``fastmath``.
+The forward recursion over the tree (:mod:`core.model.tree`; an MDH chain is one) is written
+once (:func:`_joint`, :func:`_pose_step`, :func:`_motion_step`, :func:`_from_parent`) and inlined
+into the three kernels.  Bodies come parent first; a body whose parent is the body before it
+continues from the state at hand (a chain keeps nothing), others start from their parent's kept
+state (``keep``, a per-task buffer).  In the helpers a 3-vector is a tuple ``(x, y, z)``, a
+3 x 3 matrix a row-major 9-tuple, and states flat tuples (numba's parfor analysis rejects an
+inlined function that returns a tuple of tuples): a joint ``(A row-major, p)``, the body frame
+in its parent's (m); a pose ``(R_0_i row-major, o_0_i)`` (m); a motion ``(w, dw, dv)`` in the
+body frame (rad/s, rad/s^2, m/s^2).  Inlined, they compile to the scalar code written out (LLVM
+keeps the tuples in registers).  Each kernel keeps its floating-point flags: only
+:func:`variance_kernel` and :func:`_project` are ``fastmath``.
 """
 
 from __future__ import annotations
@@ -95,11 +97,6 @@ def _add(a, b):  # pragma: no cover
 
 
 @numba.njit(inline="always", cache=True)
-def _sub(a, b):  # pragma: no cover
-    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
-
-
-@numba.njit(inline="always", cache=True)
 def _scale(s, a):  # pragma: no cover
     return s * a[0], s * a[1], s * a[2]
 
@@ -112,11 +109,6 @@ def _div(a, s):  # pragma: no cover
 @numba.njit(inline="always", cache=True)
 def _dot(a, b):  # pragma: no cover
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-@numba.njit(inline="always", cache=True)
-def _norm(a):  # pragma: no cover
-    return math.sqrt(_dot(a, a))
 
 
 @numba.njit(inline="always", cache=True)
@@ -149,47 +141,101 @@ def _first_moment(pose, c, m):  # pragma: no cover
     return _add(_mat_vec(pose, c), _scale(m, _part(pose, 9)))
 
 
-# --- the forward recursion over the MDH joints -------------------------------------------------
+# --- the forward recursion over the tree's joints ---------------------------------------------
 _POSE_0 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 
 
 @numba.njit(inline="always", cache=True)
-def _joint(q, th0, c_a, s_a, d, r):  # pragma: no cover
-    """Joint i of the MDH chain at angle q (rad): ``A = RotX(alpha) RotZ(theta)``, theta =
-    q + th0, and ``p = (d, -sin(alpha) r, cos(alpha) r)``."""
-    st, ct = sincos(q + th0)
-    return st, ct, c_a, s_a, d, -s_a * r, c_a * r
+def _joint(kind, Rp, pp, u, qj):  # pragma: no cover
+    """Joint i of the tree (:mod:`core.model.tree`) at joint value qj (rad or m) as the flat
+    12-tuple ``(A row-major, p)``: revolute ``A = R_pl Rot(u, qj)``, ``p = p_pl``; prismatic
+    ``A = R_pl``, ``p = p_pl + qj R_pl u``.  Rp (9,) R_pl row-major, pp (3,) m, u (3,) unit."""
+    if kind == 0:
+        s, c = sincos(qj)
+        C = 1.0 - c
+        ux, uy, uz = u[0], u[1], u[2]
+        Rj = (
+            c + ux * ux * C, ux * uy * C - uz * s, ux * uz * C + uy * s,
+            uy * ux * C + uz * s, c + uy * uy * C, uy * uz * C - ux * s,
+            uz * ux * C - uy * s, uz * uy * C + ux * s, c + uz * uz * C,
+        )  # fmt: skip
+        c0, c1, c2 = (Rj[0], Rj[3], Rj[6]), (Rj[1], Rj[4], Rj[7]), (Rj[2], Rj[5], Rj[8])
+        r0, r1, r2 = (Rp[0], Rp[1], Rp[2]), (Rp[3], Rp[4], Rp[5]), (Rp[6], Rp[7], Rp[8])
+        return (
+            _dot(r0, c0), _dot(r0, c1), _dot(r0, c2),
+            _dot(r1, c0), _dot(r1, c1), _dot(r1, c2),
+            _dot(r2, c0), _dot(r2, c1), _dot(r2, c2),
+            pp[0], pp[1], pp[2],
+        )  # fmt: skip
+    w = (Rp[0] * u[0] + Rp[1] * u[1] + Rp[2] * u[2], Rp[3] * u[0] + Rp[4] * u[1] + Rp[5] * u[2],
+         Rp[6] * u[0] + Rp[7] * u[1] + Rp[8] * u[2])  # fmt: skip
+    return (
+        Rp[0], Rp[1], Rp[2], Rp[3], Rp[4], Rp[5], Rp[6], Rp[7], Rp[8],
+        pp[0] + qj * w[0], pp[1] + qj * w[1], pp[2] + qj * w[2],
+    )  # fmt: skip
 
 
 @numba.njit(inline="always", cache=True)
-def _mdh_t(J, v):  # pragma: no cover
-    """A^T v for the rotation A of the joint J."""
-    st, ct, c_a, s_a = J[0], J[1], J[2], J[3]
-    return (
-        ct * v[0] + c_a * st * v[1] + s_a * st * v[2],
-        -st * v[0] + c_a * ct * v[1] + s_a * ct * v[2],
-        -s_a * v[1] + c_a * v[2],
-    )
+def _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax):  # pragma: no cover
+    """:func:`_joint` of body i at sample k (q (N, n) the coordinates)."""
+    return _joint(kind[i], Rp[i], pp[i], ax[i], mult[i] * q[k, coord[i]] + off[i])
 
 
 @numba.njit(inline="always", cache=True)
 def _pose_step(pose, J):  # pragma: no cover
-    """Pose of S_i from that of S_{i-1}: ``o += R p``, ``R = R A`` (each row of R through A^T)."""
-    r0, r1, r2 = _mdh_t(J, _part(pose, 0)), _mdh_t(J, _part(pose, 3)), _mdh_t(J, _part(pose, 6))
-    o = _add(_part(pose, 9), _mat_vec(pose, _part(J, 4)))
+    """Pose of body i from its parent's: ``o += R p``, ``R = R A`` (each row of R through A)."""
+    r0, r1, r2 = _mat_t_vec(J, _part(pose, 0)), _mat_t_vec(J, _part(pose, 3)), _mat_t_vec(J, _part(pose, 6))
+    o = _add(_part(pose, 9), _mat_vec(pose, _part(J, 9)))
     return r0[0], r0[1], r0[2], r1[0], r1[1], r1[2], r2[0], r2[1], r2[2], o[0], o[1], o[2]
 
 
 @numba.njit(inline="always", cache=True)
-def _motion_step(motion, J, qd, qdd):  # pragma: no cover
-    """Motion of S_i from that of S_{i-1} for the joint rate qd and acceleration qdd:
-    ``dv_i = A^T (dv + dw x p + w x (w x p))``, ``w_i = A^T w + qd z``,
-    ``dw_i = A^T dw + (A^T w) x qd z + qdd z``."""
+def _motion_step(motion, J, kind, u, qd, qdd):  # pragma: no cover
+    """Motion of body i from its parent's for the joint rate qd and acceleration qdd along the
+    unit axis u: ``dv_i = A^T (dv + dw x p + w x (w x p))``; revolute ``w_i = A^T w + qd u``,
+    ``dw_i = A^T dw + (A^T w) x qd u + qdd u``; prismatic ``w_i = A^T w``, ``dw_i = A^T dw``,
+    ``dv_i += 2 w_i x qd u + qdd u``."""
     w, dw, dv = _part(motion, 0), _part(motion, 3), _part(motion, 6)
-    p = _part(J, 4)
-    u = _mdh_t(J, _add(_add(dv, _cross(dw, p)), _cross(w, _cross(w, p))))
-    t, b = _mdh_t(J, w), _mdh_t(J, dw)
-    return t[0], t[1], t[2] + qd, b[0] + t[1] * qd, b[1] - t[0] * qd, b[2] + qdd, u[0], u[1], u[2]
+    p = _part(J, 9)
+    acc = _mat_t_vec(J, _add(_add(dv, _cross(dw, p)), _cross(w, _cross(w, p))))
+    t, b = _mat_t_vec(J, w), _mat_t_vec(J, dw)
+    e = (u[0], u[1], u[2])
+    if kind == 0:
+        w_i = _add(t, _scale(qd, e))
+        dw_i = _add(_add(b, _cross(t, _scale(qd, e))), _scale(qdd, e))
+        return w_i[0], w_i[1], w_i[2], dw_i[0], dw_i[1], dw_i[2], acc[0], acc[1], acc[2]
+    dv_i = _add(_add(acc, _scale(2.0, _cross(t, _scale(qd, e)))), _scale(qdd, e))
+    return t[0], t[1], t[2], b[0], b[1], b[2], dv_i[0], dv_i[1], dv_i[2]
+
+
+@numba.njit(inline="always", cache=True)
+def _load(st, i):  # pragma: no cover
+    """The kept (motion, pose) of body i: st (nb, 21) rows [w dw dv | R o]."""
+    return (
+        (st[i, 0], st[i, 1], st[i, 2], st[i, 3], st[i, 4], st[i, 5], st[i, 6], st[i, 7], st[i, 8]),
+        (st[i, 9], st[i, 10], st[i, 11], st[i, 12], st[i, 13], st[i, 14], st[i, 15], st[i, 16], st[i, 17],
+         st[i, 18], st[i, 19], st[i, 20]),
+    )  # fmt: skip
+
+
+@numba.njit(inline="always", cache=True)
+def _from_parent(st, parent, i, motion, pose, motion0):  # pragma: no cover
+    """The state body i starts from: its parent's, which is the state at hand when the parent
+    is body i - 1 (a chain), else the kept one (``motion0`` and the identity for S_0)."""
+    pi = parent[i]
+    if pi == i - 1:
+        return motion, pose
+    if pi < 0:
+        return motion0, _POSE_0
+    return _load(st, pi)
+
+
+@numba.njit(inline="always", cache=True)
+def _keep(st, i, motion, pose):  # pragma: no cover
+    for j in range(9):
+        st[i, j] = motion[j]
+    for j in range(12):
+        st[i, 9 + j] = pose[j]
 
 
 # --- base wrench ---------------------------------------------------------------------------------
@@ -206,72 +252,38 @@ def _link_wrench(P, i, motion):  # pragma: no cover
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def wrench_kernel(q, qd, qdd, ca, sa, d, th0, r, P, w0, dw0, dv0, out):  # pragma: no cover
-    """q, qd, qdd (N, n) rad, rad/s, rad/s^2; ca, sa, d, th0, r (n,) the MDH rows (cos and
-    sin alpha, d m, theta offset rad, r m); P (n, 10) standard parameters; w0, dw0, dv0 (B, 3)
-    motion of S_0 (B = 1 or N; dv0 with -g); out (N, 6): f_base_0 = sum_i X_0_i w_i."""
-    N, n = q.shape
+def wrench_kernel(
+    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, ax, keep, P, w0, dw0, dv0, out
+):  # pragma: no cover
+    """q, qd, qdd (N, n) coordinates (rad or m, per s, per s^2); the tree (nb bodies, as
+    :attr:`core.model.tree.KinematicTree.kernel_arrays`); P (nb, 10) standard parameters;
+    w0, dw0, dv0 (B, 3) motion of S_0 (B = 1 or N; dv0 with -g); out (N, 6):
+    f_base_0 = sum_i X_0_i w_i."""
+    N = q.shape[0]
+    nb = parent.shape[0]
     stride = 1 if w0.shape[0] > 1 else 0  # base motion per sample, or one row for all
-    for k in numba.prange(N):
-        motion, pose = _vec(w0, k * stride) + _vec(dw0, k * stride) + _vec(dv0, k * stride), _POSE_0
-        f = mu = (0.0, 0.0, 0.0)
-        for i in range(n):
-            J = _joint(q[k, i], th0[i], ca[i], sa[i], d[i], r[i])
-            motion = _motion_step(motion, J, qd[k, i], qdd[k, i])
-            pose = _pose_step(pose, J)
-            wrench = _link_wrench(P, i, motion)
-            g = _mat_vec(pose, _part(wrench, 0))  # to S_0: f += R F ; mu += R M + o x (R F)
-            f = _add(f, g)
-            mu = _add(mu, _add(_mat_vec(pose, _part(wrench, 3)), _cross(_part(pose, 9), g)))
-        out[k, 0], out[k, 1], out[k, 2] = f
-        out[k, 3], out[k, 4], out[k, 5] = mu
-
-
-# --- MHS and the band on it ------------------------------------------------------------------------
-@numba.njit(inline="always", cache=True)
-def _alpha(M, inertia):  # pragma: no cover
-    """MHS of one edge: ``I^(+1 if M > 0 else -1) M``."""
-    return M * inertia if M > 0 else M / inertia
-
-
-@numba.njit(parallel=True, cache=True, nogil=True)
-def mhs_kernel(f, H, c, inertia, mm_per_nm, M, alpha_i, alpha, crit, margin_mm):  # pragma: no cover
-    """f (N, 6) base wrench; H (m, 6); c (C, m) N m, C = 1 or N; inertia (m,); outputs M,
-    alpha_i (N, m), alpha (N,), crit (N,) 0-based, margin_mm (N,) = M of crit * mm_per_nm."""
-    N, m = M.shape
-    stride = 1 if c.shape[0] > 1 else 0
-    for k in numba.prange(N):
-        best, arg = np.inf, 0
-        for i in range(m):
-            v = c[k * stride, i]
-            for j in range(6):
-                v += f[k, j] * H[i, j]
-            a = _alpha(v, inertia[i])
-            M[k, i], alpha_i[k, i] = v, a
-            if a < best:
-                best, arg = a, i
-        alpha[k], crit[k] = best, arg
-        margin_mm[k] = M[k, arg] * mm_per_nm
-
-
-@numba.njit(parallel=True, cache=True, nogil=True)
-def band_kernel(M, sigma, inertia, alpha_nom, z, lo, hi, p_tip, worst):  # pragma: no cover
-    """M, sigma (N, m) N m; inertia (m,); outputs lo, hi (N,) alpha_hat of M -+ z sigma,
-    p_tip (N,) largest Phi(-M_i / sigma_i), worst (N,) its 0-based edge."""
-    N, m = M.shape
-    for k in numba.prange(N):
-        a_lo, a_hi, ratio, arg = np.inf, np.inf, np.inf, 0
-        for i in range(m):
-            x, s = M[k, i], sigma[k, i]
-            a_lo = min(a_lo, _alpha(x - z * s, inertia[i]))
-            a_hi = min(a_hi, _alpha(x + z * s, inertia[i]))
-            # Phi(-x/s) is largest where x/s is smallest; s = 0: certain (inf or -inf)
-            rr = x / s if s > 0 else (np.inf if x >= 0 else -np.inf)
-            if rr < ratio:
-                ratio, arg = rr, i
-        lo[k], hi[k] = a_lo / alpha_nom, a_hi / alpha_nom
-        p_tip[k] = 0.5 * math.erfc(ratio / math.sqrt(2.0))
-        worst[k] = arg
+    for c in numba.prange((N + CHUNK - 1) // CHUNK):
+        st = np.empty((nb, 21))
+        for k in range(c * CHUNK, min(N, (c + 1) * CHUNK)):
+            motion0 = _vec(w0, k * stride) + _vec(dw0, k * stride) + _vec(dv0, k * stride)
+            motion, pose = motion0, _POSE_0
+            f = mu = (0.0, 0.0, 0.0)
+            for i in range(nb):
+                motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
+                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax)
+                m_i = mult[i]
+                motion = _motion_step(
+                    motion, J, kind[i], ax[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]]
+                )
+                pose = _pose_step(pose, J)
+                if keep[i]:
+                    _keep(st, i, motion, pose)
+                wrench = _link_wrench(P, i, motion)
+                g = _mat_vec(pose, _part(wrench, 0))  # to S_0: f += R F ; mu += R M + o x (R F)
+                f = _add(f, g)
+                mu = _add(mu, _add(_mat_vec(pose, _part(wrench, 3)), _cross(_part(pose, 9), g)))
+            out[k, 0], out[k, 1], out[k, 2] = f
+            out[k, 3], out[k, 4], out[k, 5] = mu
 
 
 # --- variance of the edge moments ------------------------------------------------------------------
@@ -357,14 +369,16 @@ def _gram_variances(z, o, m, Lam, gram, out, k):  # pragma: no cover
 
 @numba.njit(parallel=True, cache=True, nogil=True, fastmath=True)
 def variance_kernel(
-    q, qd, qdd, ca, sa, d, th0, r, w0, dw0, dv0, HT, Lam, columns, scale, KT, needed, out
-):  # pragma: no cover
+    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, ax, keep, w0, dw0, dv0, HT, Lam, columns, scale, KT,
+    needed, out,
+):  # fmt: skip  # pragma: no cover
     """Inputs as :func:`wrench_kernel` (without P) and HT (6, rho) the basis B^T of the edge rows'
     space, Lam (m, rho) with H = Lam B; columns, scale (q,) the coordinates; KT (r, q') the
-    padded factor (:class:`core.stability.edge_variance.CovarianceFactor`); needed (n,) uint8
-    links with a coordinate; out (N, m) Var M_e, (N m)^2."""
-    N, n = q.shape
-    n_used = 0  # links after the last needed one do not change the earlier links' motion
+    padded factor (:class:`core.stability.edge_variance.CovarianceFactor`); needed (nb,) uint8
+    bodies with a coordinate; out (N, m) Var M_e, (N m)^2."""
+    N = q.shape[0]
+    n = parent.shape[0]
+    n_used = 0  # bodies after the last needed one (topological order) change no earlier body
     for i in range(n):
         if needed[i]:
             n_used = i + 1
@@ -375,16 +389,24 @@ def variance_kernel(
     stride = 1 if w0.shape[0] > 1 else 0
     for c in numba.prange((N + CHUNK - 1) // CHUNK):
         a = np.empty((10 * n, m))
+        st = np.empty((n, 21))
         g = np.zeros((mp, qp))  # the padding (rows PAIR m.., coordinates q..) stays zero
         z = np.empty((mp, rank))
         gram = np.empty((m, m))
         stop = min(N, (c + 1) * CHUNK)
         for k in range(c * CHUNK, stop):
-            motion, pose = _vec(w0, k * stride) + _vec(dw0, k * stride) + _vec(dv0, k * stride), _POSE_0
+            motion0 = _vec(w0, k * stride) + _vec(dw0, k * stride) + _vec(dv0, k * stride)
+            motion, pose = motion0, _POSE_0
             for i in range(n_used):
-                J = _joint(q[k, i], th0[i], ca[i], sa[i], d[i], r[i])
-                motion = _motion_step(motion, J, qd[k, i], qdd[k, i])
+                motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
+                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax)
+                m_i = mult[i]
+                motion = _motion_step(
+                    motion, J, kind[i], ax[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]]
+                )
                 pose = _pose_step(pose, J)
+                if keep[i]:
+                    _keep(st, i, motion, pose)
                 if needed[i]:
                     _regressor_rows(a, 10 * i, pose, motion, HT)
             h = (k - c * CHUNK) % PAIR  # this sample's rows in g: h m .. h m + m
@@ -400,90 +422,41 @@ def variance_kernel(
                 _gram_variances(z, hh * m, m, Lam, gram, out, k - h + hh)
 
 
-# --- Force-Angle and ZMP -----------------------------------------------------------------------
-@numba.njit(inline="always", cache=True)
-def _wrench_rows(X, f, k, top):  # pragma: no cover
-    """Rows top, top + 1, top + 2 of X f_k: X (6, 6), f (N, 6)."""
-    x = y = z = 0.0
-    for c in range(6):
-        x, y, z = x + X[top, c] * f[k, c], y + X[top + 1, c] * f[k, c], z + X[top + 2, c] * f[k, c]
-    return x, y, z
-
-
-@numba.njit(inline="always", cache=True)
-def _force_angle(F, f_norm, n_r, pc, p_next, a):  # pragma: no cover
-    """Force-Angle theta (rad) and beta (rad N m) of the tip-over axis a (unit, edge toward
-    the point p_next) for the net force F (N, norm f_norm) and moment n_r (N m) about the
-    COM pc (m)."""
-    u = _sub(p_next, pc)
-    l_i = _sub(u, _scale(_dot(a, u), a))
-    ln = _norm(l_i)
-    h = _div(l_i, ln)
-    f_s = _sub(F, _scale(_dot(a, F), a))
-    f_s = _add(f_s, _div(_scale(_dot(a, n_r), _cross(h, a)), ln))  # + l^ x (a a^T n_r) / |l|
-    f_s = _div(f_s, _norm(f_s))
-    cos = min(max(_dot(f_s, h), -1.0), 1.0)
-    th = math.acos(cos) if _dot(_cross(h, f_s), a) < 0 else -math.acos(cos)
-    return th, th * _norm(_sub(_scale(_dot(l_i, f_s), f_s), l_i)) * f_norm
-
-
+# --- centre of mass --------------------------------------------------------------------------------
 @numba.njit(parallel=True, cache=True, nogil=True)
-def criteria_kernel(
-    q, ca, sa, d, th0, r, ms, mass, R_n_e, p_n_e, pay_first_e, pay_mass, f, X, F_low, N_low,
-    low_first_b, low_mass, R_b_0, p_b_0, poly, a, com, zmp, dist, theta, beta, zmp_edge, zmp_margin,
-    fa_edge, fa_beta,
+def com_kernel(
+    q, parent, kind, coord, mult, off, Rp, pp, ax, keep, tool, ms, mass, R_t_e, p_t_e, pay_first_e, pay_mass,
+    low_first_b, low_mass, R_b_0, p_b_0, com,
 ):  # fmt: skip  # pragma: no cover
-    """Shapes: q (N, n) rad; ms (n, 3) kg m, mass (n,) kg per link; R_n_e (3, 3), p_n_e (3,) m
-    flange in S_n; pay_first_e (P, 3) kg m = sum of held m_p c_p in S_e, pay_mass (P,) kg,
-    P = 1 or N; f (N, 6) base wrench in S_0; X (6, 6) wrench transform S_0 -> S_b; F_low,
-    N_low (L, 3) lower bodies' sum m_k (g - a_k) and sum p_k x m_k (g - a_k) in S_b, L = 1
-    or N; low_first_b (3,) kg m, low_mass kg; poly (m, 3), a (m, 3) polygon points and edge
-    units in S_b.  Outputs as in :class:`core.stability.criteria.CriteriaTimeline` (0-based edges)."""
-    N, n = q.shape
-    m = poly.shape[0]
+    """Centre of mass of the whole system in S_b, com (N, 3) m.  q (N, n) coordinates; the tree
+    as in :func:`wrench_kernel`, tool the body holding the payload site S_e, (R_t_e (3, 3),
+    p_t_e (3,) m) S_e in it; ms (nb, 3) kg m, mass (nb,) kg per body; pay_first_e (P, 3) kg m =
+    sum of held m_p c_p in S_e, pay_mass (P,) kg, P = 1 or N; low_first_b (3,) kg m and
+    low_mass kg the platform's bodies; (R_b_0, p_b_0) the pose of S_0 in S_b."""
+    N = q.shape[0]
+    n = parent.shape[0]
     ps = 1 if pay_mass.shape[0] > 1 else 0
-    ls = 1 if F_low.shape[0] > 1 else 0
-    zp = poly[0, 2]
-    T_n_e, T_b_0 = _pose(R_n_e, p_n_e), _pose(R_b_0, p_b_0)
+    T_t_e, T_b_0 = _pose(R_t_e, p_t_e), _pose(R_b_0, p_b_0)
     lower = (low_first_b[0], low_first_b[1], low_first_b[2])
-    for k in numba.prange(N):
-        # arm first moment of mass in S_0
-        pose, s = _POSE_0, (0.0, 0.0, 0.0)
-        for i in range(n):
-            pose = _pose_step(pose, _joint(q[k, i], th0[i], ca[i], sa[i], d[i], r[i]))
-            s = _add(s, _first_moment(pose, _vec(ms, i), mass[i]))
-        # held payloads: sum m_p (R_0_e c_p + o_0_e), R_0_e = R_0_n R_n_e, o_0_e = o_0_n + R_0_n p_n_e
-        mp = pay_mass[k * ps]
-        s = _add(s, _first_moment(pose, _first_moment(T_n_e, _vec(pay_first_e, k * ps), mp), mp))
-        m_arm = mp
-        for i in range(n):
-            m_arm += mass[i]
-        pc = _div(_add(_first_moment(T_b_0, s, m_arm), lower), m_arm + low_mass)
-        com[k, 0], com[k, 1], com[k, 2] = pc
-        # net non-support wrench about the S_b origin: -X f plus the lower bodies
-        F = _sub(_vec(F_low, k * ls), _wrench_rows(X, f, k, 0))
-        N_O = _sub(_vec(N_low, k * ls), _wrench_rows(X, f, k, 3))
-        # ZMP on the support plane and its signed distance to each edge line (> 0 inside)
-        if F[2] < 0:
-            zx, zy = (zp * F[0] - N_O[1]) / F[2], (N_O[0] + zp * F[1]) / F[2]
-        else:
-            zx, zy = np.nan, np.nan
-        zmp[k, 0], zmp[k, 1] = zx, zy
-        best, arg = np.inf, 0
-        for i in range(m):
-            di = a[i, 1] * (zx - poly[i, 0]) - a[i, 0] * (zy - poly[i, 1])
-            dist[k, i] = di
-            if di < best:
-                best, arg = di, i
-        zmp_edge[k] = arg
-        zmp_margin[k] = dist[k, arg]
-        # Force-Angle per tip-over axis
-        f_norm, n_r = _norm(F), _sub(N_O, _cross(pc, F))
-        best, arg = np.inf, 0
-        for i in range(m):
-            th, b = _force_angle(F, f_norm, n_r, pc, _vec(poly, i + 1 if i + 1 < m else 0), _vec(a, i))
-            theta[k, i], beta[k, i] = th, b
-            if b < best:
-                best, arg = b, i
-        fa_edge[k] = arg
-        fa_beta[k] = beta[k, arg]
+    m_bodies = 0.0
+    for i in range(n):
+        m_bodies += mass[i]
+    still = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # poses only: no motion is walked
+    for c in numba.prange((N + CHUNK - 1) // CHUNK):
+        st = np.empty((n, 21))
+        for k in range(c * CHUNK, min(N, (c + 1) * CHUNK)):
+            motion, pose, pose_e, s = still, _POSE_0, _POSE_0, (0.0, 0.0, 0.0)
+            for i in range(n):  # first moment of mass of the bodies in S_0
+                motion, pose = _from_parent(st, parent, i, motion, pose, still)
+                pose = _pose_step(pose, _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax))
+                if keep[i]:
+                    _keep(st, i, motion, pose)
+                if i == tool:
+                    pose_e = pose
+                s = _add(s, _first_moment(pose, _vec(ms, i), mass[i]))
+            # held payloads: sum m_p (R_0_e c_p + o_0_e), R_0_e = R_0_t R_t_e, o_0_e = o_0_t + R_0_t p_t_e
+            mp = pay_mass[k * ps]
+            s = _add(s, _first_moment(pose_e, _first_moment(T_t_e, _vec(pay_first_e, k * ps), mp), mp))
+            m_arm = mp + m_bodies
+            pc = _div(_add(_first_moment(T_b_0, s, m_arm), lower), m_arm + low_mass)
+            com[k, 0], com[k, 1], com[k, 2] = pc

@@ -69,7 +69,7 @@ def payload_moments(
     em = edge_map(system, params.arm_mass)
     _, base, lower = platform_terms(system, traj)
     d = np.zeros_like(params.p_std)
-    d[-1] = payload_std(system, 1.0, np.asarray(com_e, dtype=float))
+    d[system.tree.tool_body] = payload_std(system, 1.0, np.asarray(com_e, dtype=float))
     f = base_wrench(system, params.p_std, traj.q, traj.qd, traj.qdd, base)
     if traj.payloads:
         f = f + payload_wrench(system, traj.payloads, traj.t, traj.q, traj.qd, traj.qdd, base)

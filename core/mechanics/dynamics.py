@@ -50,8 +50,8 @@ def recursion_inputs(
     """The compiled forward recursion's inputs, checked and contiguous (float64), for the
     samples ``q, qd, qdd`` (N, n) and the motion ``base`` of S_0 (None: fixed).
 
-    Returns ``(q, qd, qdd, cos alpha, sin alpha, d, theta offset, r)`` ((N, n) rad, rad/s,
-    rad/s^2; the MDH rows (n,), m and rad) and the motion of S_0 ``(omega_0, domega_0, dv_0)``,
+    Returns ``(q, qd, qdd, *tree)`` ((N, n) coordinates; the tree's
+    :attr:`~core.model.tree.KinematicTree.kernel_arrays`) and the motion of S_0 ``(omega_0, domega_0, dv_0)``,
     rows (1, 3) or (N, 3) in rad/s, rad/s^2, m/s^2, with ``dv_0 = a_0 - g_0`` (``a_0`` alone
     when ``gravity`` is False).
     """
@@ -67,8 +67,7 @@ def recursion_inputs(
     dv0 = np.ascontiguousarray(a0 - (system.g_0 if gravity else 0.0))  # v̇_0 = a_0 - g_0
     if not (w0.shape[0] == dw0.shape[0] == dv0.shape[0]):
         raise ValueError("base motion rows must all be (1, 3) or all (N, 3)")
-    alpha, d, th0, r = (np.ascontiguousarray(system.dh[:, j]) for j in range(4))
-    return (q, qd, qdd, np.cos(alpha), np.sin(alpha), d, th0, r), (w0, dw0, dv0)
+    return (q, qd, qdd, *system.tree.kernel_arrays), (w0, dw0, dv0)
 
 
 def base_wrench(
@@ -85,8 +84,8 @@ def base_wrench(
 
     Parameters
     ----------
-    p_std : (n, 10)      standard parameters per link, ``STD_NAMES`` order, SI units
-    q, qd, qdd : (N, n)  rad, rad/s, rad/s^2
+    p_std : (nb, 10)     standard parameters per body, ``STD_NAMES`` order, SI units
+    q, qd, qdd : (N, n)  coordinates: rad (m for a prismatic joint), per s, per s^2
     base : motion of S_0 (default fixed)
     gravity : False leaves gravity out (the velocity/acceleration part alone)
 
@@ -95,10 +94,10 @@ def base_wrench(
     f_base_0 : (N, 6) float, N and N m, in S_0 about its origin
     """
     joints, base_rows = recursion_inputs(system, base, gravity, q, qd, qdd)
-    n = system.n_joints
+    nb = system.n_bodies
     P = np.ascontiguousarray(p_std, dtype=np.float64)
-    if P.shape != (n, 10):
-        raise ValueError(f"expected `p_std` of shape ({n}, 10), got {P.shape}")
+    if P.shape != (nb, 10):
+        raise ValueError(f"expected `p_std` of shape ({nb}, 10), got {P.shape}")
     out = np.empty((joints[0].shape[0], 6))
     wrench_kernel(*joints, P, *base_rows, out)
     return out

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from tipover.core.mechanics.kinematics import forward_kinematics, link_motion, link_offset
+from tipover.core.mechanics.kinematics import forward_kinematics, link_motion
 from tipover.core.model.system import RobotSystem
+from tipover.core.model.tree import REVOLUTE
 
 SINGULAR_SIGMA = 1e-3
 """Smallest singular value of J (m or rad per rad) below which a pose counts as singular."""
@@ -29,22 +30,33 @@ def flange_pose_0(system: RobotSystem, q: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def jacobian_0(system: RobotSystem, q: np.ndarray) -> np.ndarray:
-    """Geometric Jacobian (N, 6, n) of the flange in S_0: rows v (m/rad) then w (rad/rad)."""
-    R, p = forward_kinematics(system, q)
-    n = system.n_joints
-    z = R[:, :n, :, 2]  # joint i turns about z of S_i
-    lever = p[:, -1:, :] - p[:, :n, :]
-    return np.concatenate([np.cross(z, lever), z], axis=2).swapaxes(1, 2)
+    """Geometric Jacobian (N, 6, n) of the flange in S_0: rows v then w, per coordinate
+    (m and rad per rad; per m for a prismatic joint).  Only the bodies the flange hangs from
+    count; a mimic joint adds its multiplier times its own column to its leader's."""
+    tree = system.tree
+    R, p = forward_kinematics(system, np.atleast_2d(q))
+    J = np.zeros((R.shape[0], 6, system.n_joints))
+    i = tree.tool_body
+    while i >= 0:
+        u = R[:, i] @ tree.axis[i]  # the joint axis in S_0
+        if tree.kind[i] == REVOLUTE:
+            col = np.concatenate([np.cross(u, p[:, -1] - p[:, i]), u], axis=1)
+        else:
+            col = np.concatenate([u, np.zeros_like(u)], axis=1)
+        J[:, :, tree.coordinate[i]] += tree.multiplier[i] * col
+        i = int(tree.parent[i])
+    return J
 
 
 def flange_bias_0(system: RobotSystem, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """``Jdot qd`` (N, 6): flange acceleration [a (m/s^2); dw (rad/s^2)] in S_0 at qdd = 0."""
     lm = link_motion(system, q, qd, np.zeros_like(q))
-    R = lm.R_0_i[:, -1]
-    w, dw = lm.omega[:, -1], lm.domega[:, -1]
+    t = system.tree.tool_body
+    R = lm.R_0_i[:, t]
+    w, dw = lm.omega[:, t], lm.domega[:, t]
     g_n = np.einsum("nji,j->ni", R, system.g_0)
-    r = link_offset(system.flange[0], system.flange[1], system.flange[3])
-    a_n = lm.dv[:, -1] + g_n + np.cross(dw, r) + np.cross(w, np.cross(w, r))
+    r = system.tree.p_tool
+    a_n = lm.dv[:, t] + g_n + np.cross(dw, r) + np.cross(w, np.cross(w, r))
     return np.concatenate([np.einsum("nij,nj->ni", R, a_n), np.einsum("nij,nj->ni", R, dw)], axis=1)
 
 

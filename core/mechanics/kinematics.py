@@ -1,4 +1,4 @@
-"""Batched forward kinematics and link motion of an MDH arm (numpy, time first).
+"""Batched forward kinematics and body motion of the robot's tree (numpy, time first).
 
 This is the readable reference path: every per-sample quantity is an (N, ...) array and the
 loop runs over joints only.  The fast base-wrench kernel in :mod:`core.mechanics.dynamics` re-derives
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tipover.core.model.system import RobotSystem
+from tipover.core.model.tree import REVOLUTE
 
 
 @dataclass(frozen=True)
@@ -35,10 +36,10 @@ class BaseMotion:
 
 @dataclass(frozen=True)
 class LinkMotion:
-    """Per-link kinematics, all (N, n, ...) with link index second.
+    """Per-body kinematics, all (N, nb, ...) with body index second.
 
-    R_0_i : (N, n, 3, 3)   orientation of S_i in S_0
-    p_0_i : (N, n, 3) m    origin of S_i in S_0
+    R_0_i : (N, nb, 3, 3)   orientation of body frame i in S_0
+    p_0_i : (N, nb, 3) m    origin of body frame i in S_0
     omega : (N, n, 3) rad/s, domega : (N, n, 3) rad/s^2   in S_i
     dv : (N, n, 3) m/s^2   acceleration of the S_i origin minus gravity, in S_i
     """
@@ -50,41 +51,33 @@ class LinkMotion:
     dv: np.ndarray
 
 
-def _link_rotation(alpha: float, theta: np.ndarray) -> np.ndarray:
-    """``A_{i-1}_i = RotX(alpha) RotZ(theta)`` for (N,) theta -> (N, 3, 3)."""
-    ct, st = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(alpha), np.sin(alpha)
-    A = np.empty((*theta.shape, 3, 3))
-    A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = ct, -st, 0.0
-    A[:, 1, 0], A[:, 1, 1], A[:, 1, 2] = ca * st, ca * ct, -sa
-    A[:, 2, 0], A[:, 2, 1], A[:, 2, 2] = sa * st, sa * ct, ca
-    return A
-
-
 def link_offset(alpha: float, d: float, r: float) -> np.ndarray:
     """Origin of S_i in S_{i-1} for an MDH row, (3,) m."""
     return np.array([d, -np.sin(alpha) * r, np.cos(alpha) * r])
 
 
 def forward_kinematics(system: RobotSystem, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Frame poses in S_0 for joint positions ``q`` (N, n) rad.
+    """Body poses in S_0 for coordinates ``q`` (N, n) (rad, m for a prismatic joint).
 
-    Returns ``R_0_i`` (N, n+1, 3, 3) and ``p_0_i`` (N, n+1, 3) m for S_1..S_n and the flange
-    S_e (last entry).
+    Returns ``R_0_i`` (N, nb+1, 3, 3) and ``p_0_i`` (N, nb+1, 3) m for the bodies (an MDH
+    chain's S_1..S_n) and the payload site S_e (the flange; last entry).
     """
+    tree = system.tree
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    N, n = q.shape
-    R = np.broadcast_to(np.eye(3), (N, 3, 3))
-    p = np.zeros((N, 3))
-    Rs, ps = [], []
-    rows = [*system.dh, system.flange]
-    for i, (alpha, d, th0, r) in enumerate(rows):
-        theta = (q[:, i] if i < n else np.zeros(N)) + th0
-        p = p + R @ link_offset(alpha, d, r)
-        R = R @ _link_rotation(alpha, theta)
-        Rs.append(R)
-        ps.append(p)
-    return np.stack(Rs, axis=1), np.stack(ps, axis=1)
+    N, nb = q.shape[0], tree.n_bodies
+    A, p = tree.body_transforms(tree.joint_values(q))
+    R = np.empty((N, nb + 1, 3, 3))
+    o = np.empty((N, nb + 1, 3))
+    for i in range(nb):
+        k = tree.parent[i]
+        R_par = np.broadcast_to(np.eye(3), (N, 3, 3)) if k < 0 else R[:, k]
+        o_par = np.zeros((N, 3)) if k < 0 else o[:, k]
+        o[:, i] = o_par + np.einsum("nij,nj->ni", R_par, p[:, i])
+        R[:, i] = R_par @ A[:, i]
+    t = tree.tool_body
+    o[:, nb] = o[:, t] + R[:, t] @ tree.p_tool
+    R[:, nb] = R[:, t] @ tree.R_tool
+    return R, o
 
 
 def link_motion(
@@ -94,31 +87,42 @@ def link_motion(
     qdd: np.ndarray,
     base: BaseMotion | None = None,
 ) -> LinkMotion:
-    """Forward Newton-Euler recursion (SPEC §2), batched over N samples.
+    """Forward Newton-Euler recursion over the tree (SPEC §2), batched over N samples.
 
-    q, qd, qdd : (N, n) rad, rad/s, rad/s^2.  ``base`` defaults to a fixed base.
+    q, qd, qdd : (N, n) coordinates (rad or m, per s, per s^2).  ``base`` defaults to a fixed
+    base.  Returns every body's motion (N, nb, ...).
     """
+    tree = system.tree
     base = base or BaseMotion.fixed()
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
-    N, n = q.shape
-    w = np.broadcast_to(base.omega_0, (N, 3)).astype(float)
-    dw = np.broadcast_to(base.domega_0, (N, 3)).astype(float)
-    dv = np.broadcast_to(base.a_0 - system.g_0, (N, 3)).astype(float)
-    R0 = np.broadcast_to(np.eye(3), (N, 3, 3))
-    p0 = np.zeros((N, 3))
-    out = {k: np.empty((N, n, 3)) for k in ("omega", "domega", "dv", "p")}
-    R_out = np.empty((N, n, 3, 3))
-    ez = np.array([0.0, 0.0, 1.0])
-    for i, (alpha, d, th0, r) in enumerate(system.dh):
-        A = _link_rotation(alpha, q[:, i] + th0)
-        At = np.swapaxes(A, 1, 2)
-        p = link_offset(alpha, d, r)
-        dv = np.einsum("nij,nj->ni", At, dv + np.cross(dw, p) + np.cross(w, np.cross(w, p)))
-        w_prev = np.einsum("nij,nj->ni", At, w)
-        w = w_prev + qd[:, i, None] * ez
-        dw = np.einsum("nij,nj->ni", At, dw) + qdd[:, i, None] * ez + np.cross(w_prev, qd[:, i, None] * ez)
-        p0 = p0 + R0 @ p
-        R0 = R0 @ A
-        out["omega"][:, i], out["domega"][:, i], out["dv"][:, i], out["p"][:, i] = w, dw, dv, p0
-        R_out[:, i] = R0
+    N, nb = q.shape[0], tree.n_bodies
+    A, p = tree.body_transforms(tree.joint_values(q))
+    qd_j, qdd_j = qd[:, tree.coordinate] * tree.multiplier, qdd[:, tree.coordinate] * tree.multiplier
+    w0 = np.broadcast_to(base.omega_0, (N, 3)).astype(float)
+    dw0 = np.broadcast_to(base.domega_0, (N, 3)).astype(float)
+    dv0 = np.broadcast_to(base.a_0 - system.g_0, (N, 3)).astype(float)
+    out = {k: np.empty((N, nb, 3)) for k in ("omega", "domega", "dv", "p")}
+    R_out = np.empty((N, nb, 3, 3))
+    for i in range(nb):
+        k = tree.parent[i]
+        if k < 0:
+            w, dw, dv, R0, p0 = w0, dw0, dv0, np.broadcast_to(np.eye(3), (N, 3, 3)), np.zeros((N, 3))
+        else:
+            w, dw, dv = out["omega"][:, k], out["domega"][:, k], out["dv"][:, k]
+            R0, p0 = R_out[:, k], out["p"][:, k]
+        At = np.swapaxes(A[:, i], 1, 2)
+        pi = p[:, i]
+        u = tree.axis[i]
+        dv_i = np.einsum("nij,nj->ni", At, dv + np.cross(dw, pi) + np.cross(w, np.cross(w, pi)))
+        w_i = np.einsum("nij,nj->ni", At, w)
+        dw_i = np.einsum("nij,nj->ni", At, dw)
+        rate, acc = qd_j[:, i, None] * u, qdd_j[:, i, None] * u
+        if tree.kind[i] == REVOLUTE:
+            dw_i = dw_i + np.cross(w_i, rate) + acc
+            w_i = w_i + rate
+        else:
+            dv_i = dv_i + 2.0 * np.cross(w_i, rate) + acc
+        out["omega"][:, i], out["domega"][:, i], out["dv"][:, i] = w_i, dw_i, dv_i
+        out["p"][:, i] = p0 + np.einsum("nij,nj->ni", R0, pi)
+        R_out[:, i] = R0 @ A[:, i]
     return LinkMotion(R_out, out["p"], out["omega"], out["domega"], out["dv"])

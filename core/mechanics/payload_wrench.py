@@ -29,9 +29,9 @@ def payload_wrench(
         idx = np.flatnonzero(p.held(t))
         if len(idx) == 0:
             continue
-        P = np.zeros((system.n_joints, 10))
+        P = np.zeros((system.n_bodies, 10))
         inertia = None if p.inertia_e is None else np.array(p.inertia_e)
-        P[-1] = payload_std(system, p.mass, np.array(p.com_e), inertia)
+        P[system.tree.tool_body] = payload_std(system, p.mass, np.array(p.com_e), inertia)
         sub = None
         if base is not None:
             sub = BaseMotion(*(x if len(x) == 1 else x[idx] for x in (base.omega_0, base.domega_0, base.a_0)))

@@ -245,15 +245,13 @@ def held_mass(payloads: Sequence[Payload], t: np.ndarray) -> np.ndarray:
 def payload_std(
     system: RobotSystem, mass: float, com_e: np.ndarray, inertia_e: np.ndarray | None = None
 ) -> np.ndarray:
-    """Standard parameters (10,) of a rigid payload held at the flange, in the last link frame.
+    """Standard parameters (10,) of a rigid payload held at the flange S_e, in the frame of the
+    body holding it (``system.tree.tool_body``).
 
     mass kg; com_e (3,) m, COM in the flange frame S_e; inertia_e (3, 3) kg m^2 about the COM
     in S_e (default a point mass).
     """
-    from tipover.core.frames import mdh_transform
-
-    T_n_e = mdh_transform(*system.flange)
-    R, p = T_n_e[:3, :3], T_n_e[:3, 3]
+    R, p = system.tree.R_tool, system.tree.p_tool
     c = R @ np.asarray(com_e, dtype=float) + p
     I_G = np.zeros((3, 3)) if inertia_e is None else R @ np.asarray(inertia_e, dtype=float) @ R.T
     J = I_G + mass * (c @ c * np.eye(3) - np.outer(c, c))

@@ -130,7 +130,7 @@ def axis_rotation(u: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def _readonly(a: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-    out = np.ascontiguousarray(a, dtype=dtype)
+    out: np.ndarray = np.ascontiguousarray(a, dtype=dtype)
     out.setflags(write=False)
     return out
 
@@ -319,13 +319,17 @@ def tree_from_spec(spec: TreeSpec) -> KinematicTree:
     nb = len(spec.bodies)
     tool = spec.tool or ToolSpec(body=spec.bodies[-1].name)
     if tool.body not in links:
-        raise TreeError(f"tool body {tool.body!r} is not a body or merged link of the tree", "arm.tree.tool.body")
+        raise TreeError(
+            f"tool body {tool.body!r} is not a body or merged link of the tree", "arm.tree.tool.body"
+        )
     tb, R_l, p_l = links[tool.body]
     return KinematicTree(
         body_names=tuple(b.name for b in spec.bodies),
         joint_names=tuple(b.joint for b in spec.bodies),
         parent=_readonly(np.array(parent), np.int64),
-        kind=_readonly(np.array([PRISMATIC if b.type == "prismatic" else REVOLUTE for b in spec.bodies]), np.int64),
+        kind=_readonly(
+            np.array([PRISMATIC if b.type == "prismatic" else REVOLUTE for b in spec.bodies]), np.int64
+        ),
         R_pl=_readonly(np.stack([rpy_matrix(b.rpy) for b in spec.bodies])),
         p_pl=_readonly(np.array([b.xyz for b in spec.bodies], dtype=float).reshape(nb, 3)),
         axis=_readonly(np.array([b.axis for b in spec.bodies], dtype=float).reshape(nb, 3)),

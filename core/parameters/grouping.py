@@ -80,7 +80,7 @@ def _random_regressor(system: RobotSystem, samples: int, seed: int) -> np.ndarra
     n = system.n_joints
     q = rng.uniform(-np.pi, np.pi, (samples, n))
     qd, qdd = rng.normal(0, 2.0, (2, samples, n))
-    return regressor_std(system, q, qd, qdd).reshape(samples * 6, 10 * n)
+    return regressor_std(system, q, qd, qdd).reshape(samples * 6, 10 * system.n_bodies)
 
 
 def exactness_residual(system: RobotSystem, grouping: Grouping, samples: int = 200, seed: int = 7) -> float:
@@ -95,8 +95,8 @@ def table_3_4(system: RobotSystem) -> Grouping:
 
     Entries 3 and 11 (JzzR1, JzzR2) are clean: no rotor inertia J_d1, J_d2.
     """
-    if system.n_joints != 6:
-        raise ValueError("Table 3.4 is for 6-joint arms")
+    if system.dh is None or system.n_joints != 6:
+        raise ValueError("Table 3.4 is for 6-joint MDH arms")
     d3, r4 = float(system.dh[2, 1]), float(system.dh[3, 3])
     col = {name: j for j, name in enumerate(std_names(6))}
     m36 = {f"m{i}": d3**2 for i in (3, 4, 5, 6)}
@@ -170,7 +170,7 @@ def numeric_grouping(system: RobotSystem, samples: int = 120, seed: int = 11) ->
     G = np.zeros((rank, Y.shape[1]))
     G[np.arange(rank), base] = 1.0
     G[:, dep] = K
-    names = std_names(system.n_joints)
+    names = std_names(system.n_bodies)
     labels = []
     for r in range(rank):
         terms = [names[base[r]]] + [
@@ -184,7 +184,7 @@ def numeric_grouping(system: RobotSystem, samples: int = 120, seed: int = 11) ->
 
 def grouping_for(system: RobotSystem) -> Grouping:
     """Table 3.4 when it is exact for this arm, else the numeric minimal set."""
-    if system.n_joints == 6:
+    if system.dh is not None and system.n_joints == 6:
         g = table_3_4(system)
         if exactness_residual(system, g) < EXACTNESS_TOL:
             return g

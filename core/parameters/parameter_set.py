@@ -135,6 +135,8 @@ def _fits_builtin_arm(system: RobotSystem) -> bool:
     from tipover.core.model.system import load_system
 
     builtin = load_system()
+    if system.dh is None or builtin.dh is None or system.flange is None or builtin.flange is None:
+        return False
     return (
         system.dh.shape == builtin.dh.shape
         and np.allclose(system.dh, builtin.dh, atol=1e-12)
@@ -176,11 +178,11 @@ def parameters_from_dict(
     if fmt == "standard":
         _check_keys(data, {"links"}, source)
         links = data.get("links")
-        n = system.n_joints
+        n = system.n_bodies
         if not isinstance(links, list) or len(links) != n:
             got = len(links) if isinstance(links, list) else type(links).__name__
             raise InputError(
-                f"expected {n} links (one row per joint of {system.name}), got {got}",
+                f"expected {n} links (one row per moving body of {system.name}, in `tipover system show` order), got {got}",
                 source=source,
                 field="links",
             )
@@ -287,10 +289,10 @@ def with_payload(
     com_e: np.ndarray,
     inertia_e: np.ndarray | None = None,
 ) -> ParameterSet:
-    """The parameter set with a rigid payload added to the last link (SPEC §3: exact in
+    """The parameter set with a rigid payload added to the body holding the flange (SPEC §3: exact in
     grouped form, ``p_grouped + G @ dp_std``)."""
     d = np.zeros_like(params.p_std)
-    d[-1] = payload_std(system, mass, com_e, inertia_e)
+    d[system.tree.tool_body] = payload_std(system, mass, com_e, inertia_e)
     return replace(
         params,
         name=f"{params.name} + payload {mass:g} kg",

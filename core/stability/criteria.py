@@ -31,7 +31,8 @@ the held payloads.
   beta = min_i beta_i, critical edge = argmin; beta < 0 predicts tip-over.  The moment of
   f_i* at p_c about axis i is M_i, so sign(theta_i) = sign(M_i).
 
-:func:`criteria_timeline` computes them in one compiled pass (:func:`core.kernels.criteria_kernel`);
+:func:`criteria_timeline` computes them in two compiled passes (:func:`core.kernels.com_kernel`,
+:func:`core.edge_kernels.criteria_kernel`);
 the numpy functions below (:func:`system_com_b`, :func:`net_wrench_b`, :func:`zmp_b`,
 :func:`edge_distances_b`, :func:`force_angle`) are the readable reference the tests hold it to.
 
@@ -49,8 +50,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tipover.core.frames import mdh_transform, wrench_transform
-from tipover.core.kernels import criteria_kernel
+from tipover.core.edge_kernels import criteria_kernel
+from tipover.core.frames import wrench_transform
+from tipover.core.kernels import com_kernel
 from tipover.core.mechanics.dynamics import base_wrench
 from tipover.core.mechanics.kinematics import forward_kinematics
 from tipover.core.mechanics.payload_wrench import payload_wrench
@@ -75,7 +77,7 @@ def system_com_b(
         raise ValueError("payloads need the sample times t")
     times = np.empty(0) if t is None else t
     R, p = forward_kinematics(system, q)
-    n = system.n_joints
+    n = system.n_bodies
     first_0 = np.einsum("nkij,kj->ni", R[:, :n], p_std[:, 6:9]) + np.einsum(
         "nki,k->ni", p[:, :n], p_std[:, 9]
     )
@@ -216,21 +218,22 @@ def criteria_timeline(
             h = pl.mass * pl.held(traj.t)
             pay_mass += h
             pay_first += h[:, None] * np.array(pl.com_e)
-    T_n_e = mdh_transform(*system.flange)
+    tree = system.tree
     out = CriteriaTimeline(
         traj.t, np.empty((N, 3)), np.empty((N, 2)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64),
         np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64),
     )  # fmt: skip
-    alpha, d, th0, r = (np.ascontiguousarray(system.dh[:, j]) for j in range(4))
     c = np.ascontiguousarray
-    criteria_kernel(
-        c(traj.q), np.cos(alpha), np.sin(alpha), d, th0, r, c(params.p_std[:, 6:9]), c(params.p_std[:, 9]),
-        c(T_n_e[:3, :3]), c(T_n_e[:3, 3]), pay_first, pay_mass, c(f, dtype=np.float64),
-        c(wrench_transform(system.R_b_0, system.p_b_0)), c(F_low), c(N_low),
+    com_kernel(
+        c(traj.q, dtype=np.float64), *tree.kernel_arrays, tree.tool_body, c(params.p_std[:, 6:9]),
+        c(params.p_std[:, 9]), c(tree.R_tool), c(tree.p_tool), pay_first, pay_mass,
         system.body_mass @ system.body_com_b if len(system.body_mass) else np.zeros(3), system.lower_mass,
-        c(system.R_b_0), c(system.p_b_0, dtype=np.float64), c(system.polygon_b), c(system.edge_unit_b),
-        out.com_b, out.zmp_b, out.zmp_distance, out.fa_theta, out.fa_beta_i, out.zmp_edge, out.zmp_margin,
-        out.fa_edge, out.fa_beta,
+        c(system.R_b_0), c(system.p_b_0, dtype=np.float64), out.com_b,
+    )  # fmt: skip
+    criteria_kernel(
+        out.com_b, c(f, dtype=np.float64), c(wrench_transform(system.R_b_0, system.p_b_0)), c(F_low),
+        c(N_low), c(system.polygon_b), c(system.edge_unit_b), out.zmp_b, out.zmp_distance, out.fa_theta, out.fa_beta_i,
+        out.zmp_edge, out.zmp_margin, out.fa_edge, out.fa_beta,
     )  # fmt: skip
     np.add(out.zmp_edge, 1, out=out.zmp_edge)  # 1-based edges
     np.add(out.fa_edge, 1, out=out.fa_edge)

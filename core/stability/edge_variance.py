@@ -122,7 +122,7 @@ def edge_moment_variance(
     base needs a factor in standard coordinates, ``fixed_base=False``).
     """
     joints, base_rows = recursion_inputs(system, base, True, q, qd, qdd)
-    n, N = system.n_joints, joints[0].shape[0]
+    n, N = system.n_bodies, joints[0].shape[0]
     # H = Lam B with B a basis of its row space: 3 rows for a horizontal polygon (its edges are
     # lines of one plane), so the kernel works on 3 "edges" and maps them to the m edges
     U, S, Vt = np.linalg.svd(np.asarray(H, dtype=np.float64), full_matrices=False)

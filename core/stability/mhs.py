@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tipover.core.edge_kernels import mhs_kernel
 from tipover.core.frames import wrench_transform
-from tipover.core.kernels import mhs_kernel
 from tipover.core.model.system import RobotSystem
 
 
@@ -103,7 +103,7 @@ class MHSTimeline:
 def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = None) -> MHSTimeline:
     """Edge moments and MHS in one compiled pass: the same numbers as :func:`edge_moments`
     followed by :func:`mhs`, plus the margin of the critical edge in mm (M / total weight)
-    (:func:`core.kernels.mhs_kernel`).
+    (:func:`core.edge_kernels.mhs_kernel`).
 
     f_base_0 : (N, 6) base wrench in S_0; lower : (N, m) lower-body moments or None.
     """

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from tipover.core.kernels import band_kernel
+from tipover.core.edge_kernels import band_kernel
 from tipover.core.mechanics.kinematics import BaseMotion
 from tipover.core.model.system import RobotSystem
 from tipover.core.motion.trajectory import Trajectory

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "core"
 ALLOWED = {"numpy", "numba", "pydantic", "pyarrow", "scipy"}
 LAYERS = [
-    {"errors", "frames", "jsonfile", "kernels"},
+    {"errors", "frames", "jsonfile", "kernels", "edge_kernels"},
     {"model"},
     {"motion"},
     {"mechanics"},

@@ -1,6 +1,8 @@
-"""numba's cache cannot go stale across files: every compiled function of core is defined in
-core/kernels.py (its on-disk cache keys a kernel on its own file only, so a helper inlined from
-another file could change without the caller being recompiled)."""
+"""numba's cache cannot go stale across files: every compiled function of core is defined in one
+of the kernel files, core/kernels.py (the tree recursion) and core/edge_kernels.py (the polygon's
+edges), each importing nothing but numpy, numba and math (numba's on-disk cache keys a kernel on
+its own file only, so a helper inlined from another file could change without the caller being
+recompiled)."""
 
 from __future__ import annotations
 
@@ -11,11 +13,13 @@ from pathlib import Path
 
 import numba.core.dispatcher
 
+import pytest
+
 import tipover.core
-import tipover.core.kernels
 
 CORE = Path(tipover.core.__file__).parent
-KERNELS = "tipover.core.kernels"
+KERNEL_FILES = ("kernels.py", "edge_kernels.py")
+KERNELS = {f"tipover.core.{name.removesuffix('.py')}" for name in KERNEL_FILES}
 
 
 def _core_modules() -> list[str]:
@@ -24,14 +28,14 @@ def _core_modules() -> list[str]:
     return [m.name for m in modules if not m.name.endswith(".__main__")]
 
 
-def test_every_numba_dispatcher_of_core_is_defined_in_core_kernels():
+def test_every_numba_dispatcher_of_core_is_defined_in_a_kernel_file():
     found, elsewhere = 0, []
     for name in _core_modules():
         module = importlib.import_module(name)
         for attr, value in vars(module).items():
             if isinstance(value, numba.core.dispatcher.Dispatcher):
                 found += 1
-                if value.py_func.__module__ != KERNELS:
+                if value.py_func.__module__ not in KERNELS:
                     elsewhere.append(f"{name}.{attr} defined in {value.py_func.__module__}")
     assert found >= 5, "the walk found no kernels: is tipover.core importable?"
     assert elsewhere == []
@@ -41,7 +45,7 @@ def test_no_other_core_file_uses_numba():
     """Also catches a compiled function defined inside a function or a module no one imports."""
     bad = []
     for path in CORE.rglob("*.py"):
-        if path == CORE / "kernels.py":
+        if path.parent == CORE and path.name in KERNEL_FILES:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             names = []
@@ -53,8 +57,9 @@ def test_no_other_core_file_uses_numba():
     assert bad == []
 
 
-def test_core_kernels_imports_only_numpy_numba_and_math():
-    tree = ast.parse((CORE / "kernels.py").read_text())
+@pytest.mark.parametrize("name", KERNEL_FILES)
+def test_kernel_files_import_only_numpy_numba_and_math(name: str) -> None:
+    tree = ast.parse((CORE / name).read_text())
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -65,9 +70,10 @@ def test_core_kernels_imports_only_numpy_numba_and_math():
     assert imported <= {"__future__", "math", "numba", "numpy"}
 
 
-def test_every_kernel_is_cached_on_disk():
+@pytest.mark.parametrize("name", KERNEL_FILES)
+def test_every_kernel_is_cached_on_disk(name: str) -> None:
     """cache=True on every compiled function (else each process compiles them, ~40 s)."""
-    tree = ast.parse((CORE / "kernels.py").read_text())
+    tree = ast.parse((CORE / name).read_text())
     functions = [n for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)]
     uncached = []
     for fn in functions:
