@@ -1,0 +1,97 @@
+"""The tree recursion (branches, prismatic joints, unaligned axes, mimic joints) against
+Pinocchio's RNEA on twins built joint by joint, and the compiled kernels against the numpy
+reference path on the same trees."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tipover.core.mechanics.dynamics import base_wrench, regressor_std
+from tipover.core.mechanics.ik import jacobian_0
+from tipover.core.mechanics.kinematics import BaseMotion, forward_kinematics
+from tipover.core.stability.criteria import system_com_b
+
+from .conftest import random_std_params
+from .tree_twins import pinocchio_tree_twin, random_tree_system, twin_state
+
+pin = pytest.importorskip("pinocchio")
+
+
+def _samples(rng: np.random.Generator, N: int, n: int) -> tuple[np.ndarray, ...]:
+    return rng.uniform(-2, 2, (N, n)), rng.normal(0, 2, (N, n)), rng.normal(0, 3, (N, n))
+
+
+def _pinocchio_wrench(system, P, q, qd, qdd, base=None):  # type: ignore[no-untyped-def]
+    model, data = pinocchio_tree_twin(system, P)
+    out = np.empty((len(q), 6))
+    for k in range(len(q)):
+        b = None if base is None else tuple(x[k] for x in base)
+        out[k] = pin.rnea(model, data, *twin_state(system, q[k], qd[k], qdd[k], b))[:6]
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tree_base_wrench_equals_pinocchio_fixed_and_moving_platform(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    system = random_tree_system(rng, int(rng.integers(3, 10)))
+    P = random_std_params(rng, system.n_bodies)
+    N = 150
+    q, qd, qdd = _samples(rng, N, system.n_joints)
+    fixed = base_wrench(system, P, q, qd, qdd)
+    ref = _pinocchio_wrench(system, P, q, qd, qdd)
+    assert np.abs(fixed - ref).max() <= 1e-9 * np.abs(ref).max()
+    w0, dw0, a0 = rng.normal(0, 1.5, (3, N, 3))
+    moving = base_wrench(system, P, q, qd, qdd, BaseMotion(w0, dw0, a0))
+    ref = _pinocchio_wrench(system, P, q, qd, qdd, (w0, dw0, a0))
+    assert np.abs(moving - ref).max() <= 1e-9 * np.abs(ref).max()
+    assert np.abs(moving - fixed).max() > 1e-3 * np.abs(ref).max()  # the base motion mattered
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_tree_kernel_equals_numpy_regressor(seed: int) -> None:
+    rng = np.random.default_rng(10 + seed)
+    system = random_tree_system(rng, 7)
+    P = random_std_params(rng, system.n_bodies)
+    q, qd, qdd = _samples(rng, 200, system.n_joints)
+    base = BaseMotion(*rng.normal(0, 1.0, (3, 200, 3)))
+    ours = base_wrench(system, P, q, qd, qdd, base)
+    Y = regressor_std(system, q, qd, qdd, base)
+    assert np.abs(ours - Y @ P.ravel()).max() <= 1e-11 * np.abs(ours).max()
+
+
+def test_tree_poses_com_and_jacobian_equal_pinocchio() -> None:
+    rng = np.random.default_rng(42)
+    system = random_tree_system(rng, 8)
+    P = random_std_params(rng, system.n_bodies)
+    model, data = pinocchio_tree_twin(system, P)
+    tree = system.tree
+    q = rng.uniform(-2, 2, (20, system.n_joints))
+    R, p = forward_kinematics(system, q)
+    com = system_com_b(system, P, q)
+    J = jacobian_0(system, q)
+    tool_joint = tree.tool_body + 2  # universe 0, free flyer 1, then our bodies
+    for k in range(len(q)):
+        qp, _, _ = twin_state(system, q[k], q[k], q[k])
+        pin.forwardKinematics(model, data, qp)
+        for i in range(tree.n_bodies):
+            assert np.allclose(data.oMi[i + 2].rotation, R[k, i], atol=1e-12)
+            assert np.allclose(data.oMi[i + 2].translation, p[k, i], atol=1e-12)
+        c = pin.centerOfMass(model, data, qp)
+        m_arm = P[:, 9].sum()
+        m_low = system.lower_mass
+        expected = (m_arm * c + m_low * system.body_com_b[0]) / (m_arm + m_low)
+        assert np.allclose(com[k], expected, atol=1e-12)
+        # flange Jacobian: Pinocchio's at the tool joint frame's origin, in the world frame
+        J_pin = pin.computeJointJacobian(model, data, qp, tool_joint)  # local frame of the joint
+        X = data.oMi[tool_joint]
+        J_world = np.vstack([X.rotation @ J_pin[:3], X.rotation @ J_pin[3:]])
+        # map joint velocities: our coordinates -> the twin's joints (mimic: multiplier)
+        dq = np.zeros((model.nv, system.n_joints))
+        for i in range(tree.n_bodies):
+            dq[6 + i, tree.coordinate[i]] = tree.multiplier[i]
+        ours_at_joint = J[k].copy()
+        # ours is at the flange S_e: move the linear rows back to the tool body origin
+        lever = p[k, -1] - p[k, tree.tool_body]
+        ours_at_joint[:3] -= np.cross(ours_at_joint[3:].T, lever).T
+        assert np.allclose(ours_at_joint, (J_world @ dq), atol=1e-12)
