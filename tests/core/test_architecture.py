@@ -11,7 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "core"
-ALLOWED = {"numpy", "numba", "pydantic", "pyarrow", "scipy"}
+ALLOWED = {"numpy", "numba", "pydantic", "pyarrow", "scipy", "defusedxml", "trimesh"}
 LAYERS = [
     {"errors", "frames", "jsonfile", "kernels", "edge_kernels"},
     {"model"},
