@@ -95,3 +95,28 @@ def test_tree_poses_com_and_jacobian_equal_pinocchio() -> None:
         lever = p[k, -1] - p[k, tree.tool_body]
         ours_at_joint[:3] -= np.cross(ours_at_joint[3:].T, lever).T
         assert np.allclose(ours_at_joint, (J_world @ dq), atol=1e-12)
+
+
+@pytest.mark.parametrize("moving", [False, True])
+def test_tree_compiled_variance_equals_the_per_direction_passes(moving: bool) -> None:
+    """The variance kernel walks the tree as the wrench kernel does (numeric grouping)."""
+    from tipover.core.motion.readers import from_arrays
+    from tipover.core.parameters.parameter_set import parameters_from_dict
+    from tipover.core.stability.uncertainty import edge_moment_std
+
+    from .test_uncertainty import full_covariance, per_direction_std
+
+    rng = np.random.default_rng(77)
+    system = random_tree_system(rng, 6)
+    P = random_std_params(rng, system.n_bodies)
+    doc = {"format": "standard", "links": P.tolist(), "std": {"m3": 0.3, "Jyy2": 0.01}}
+    doc["covariance"] = full_covariance(parameters_from_dict(doc | {"std": None}, system))
+    params = parameters_from_dict(doc, system)
+    N = 1001
+    q, qd, qdd = _samples(rng, N, system.n_joints)
+    traj = from_arrays(np.arange(N) * 1e-3, q, qd, qdd)
+    base = BaseMotion(*rng.normal(size=(3, N, 3))) if moving else None
+    got = edge_moment_std(system, params, traj, params.uncertainty, base)
+    want = per_direction_std(system, params, traj, params.uncertainty, base)
+    assert want.max() > 1e-3
+    np.testing.assert_allclose(got, want, rtol=1e-9)
