@@ -63,7 +63,7 @@ class AnalysisOptions:
 class AnalysisResult:
     """Timeline arrays (N samples, m edges) and the summary.
 
-    f_base_0 : (N, 6) N, N m   base wrench in S_0 (thesis 3.37)
+    f_base_0 : (N, 6) N, N m   base wrench in S_0 (thesis 3.37; a URDF system's S_0 is its base link)
     M : (N, m) N m             edge moments (> 0 stabilising)
     alpha_i : (N, m)           per-edge MHS, alpha : (N,), alpha_hat : (N,)
     critical_edge : (N,) int   1-based edge of the minimum
@@ -208,6 +208,7 @@ def analyze(
         "carried_mass_kg": em.total_weight / system.gravity + float(m_held.max()),
         **nearest,
         "system": system.name,
+        "wrench_frame": system.wrench_frame,
         "parameters": params.name,
         "parameters_label": params.label,
         "derived": list(traj.derived),

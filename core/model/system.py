@@ -63,7 +63,9 @@ class ArmSpec(_Strict):
     @model_validator(mode="after")
     def _one_form(self) -> ArmSpec:
         if (self.dh is None) == (self.tree is None):
-            raise ValueError("give the arm either as `dh` (an MDH chain) or as `tree` (from a URDF), not both")
+            raise ValueError(
+                "give the arm either as `dh` (an MDH chain) or as `tree` (from a URDF), not both"
+            )
         if self.tree is not None and self.joint_names is not None:
             raise ValueError("a tree names its joints itself (arm.tree.bodies[].joint); drop arm.joint_names")
         return self
@@ -311,7 +313,9 @@ def system_from_spec(spec: SystemSpec, source: str = "system") -> RobotSystem:
         n = len(spec.arm.dh)
         names = tuple(spec.arm.joint_names or [f"joint{i + 1}" for i in range(n)])
         if len(names) != n:
-            raise InputError(f"{len(names)} joint names for {n} DH rows", source=source, field="arm.joint_names")
+            raise InputError(
+                f"{len(names)} joint names for {n} DH rows", source=source, field="arm.joint_names"
+            )
         dh, flange = np.array(spec.arm.dh, dtype=float), np.array(spec.arm.flange, dtype=float)
         tree = tree_from_mdh(dh, flange, names)
     else:

@@ -72,7 +72,7 @@ def numbers_after_header(
 def _read_csv(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: str) -> _Samples:
     n_joints = len(joint_names)
     header_line, offset, names = _csv_header(buffer, source)
-    columns = _csv_columns(names, n_joints, source, header_line)
+    columns = _csv_columns(names, n_joints, source, header_line, joint_names)
     data, table = numbers_after_header(buffer, offset, header_line, names, source)
     arrays = {
         quantity: _stack(table, [columns[(quantity, j)] for j in range(n_joints)])
@@ -168,11 +168,20 @@ def _parse_header(line: bytes, line_no: int, source: str) -> list[str]:
     return [name.strip() for name in fields]
 
 
-def _csv_columns(names: list[str], n_joints: int, source: str, line: int) -> dict[tuple[str, int], _Column]:
-    """Check the header names; map (quantity, joint) to its column."""
+def _csv_columns(
+    names: list[str], n_joints: int, source: str, line: int, joint_names: tuple[str, ...] = ()
+) -> dict[tuple[str, int], _Column]:
+    """Check the header names; map (quantity, joint) to its column.  A joint is named q1..qn
+    or by its name in the system (``arm_1_joint``, ``arm_1_joint_d``, ``arm_1_joint_dd``)."""
+    by_name = {
+        f"{joint}{suffix}": (quantity, j)
+        for j, joint in enumerate(joint_names)
+        for quantity, suffix in (("q", ""), ("qd", "_d"), ("qdd", "_dd"))
+    }
+    named = f" or by joint name ({joint_names[0]}, {joint_names[0]}_d, {joint_names[0]}_dd)" if joint_names else ""
     accepted = (
-        f"accepted: t, q1..q{n_joints}, qd1..qd{n_joints}, qdd1..qdd{n_joints} (s; rad, rad/s, "
-        "rad/s^2, or degrees with a _deg suffix); the platform path as x,y,phi (m, rad) or "
+        f"accepted: t, q1..q{n_joints}, qd1..qd{n_joints}, qdd1..qdd{n_joints}{named} (s; rad or m for "
+        "a prismatic joint, per s, per s^2, or degrees with a _deg suffix on q1..); the platform path as x,y,phi (m, rad) or "
         "v,omega (m/s, rad/s) or theta_l,theta_r (wheel angles, rad); a held payload as "
         f"{PAYLOAD_MASS} (kg, 0: none), {','.join(PAYLOAD_COM)} (its COM in the flange frame, m) "
         f"and optionally {','.join(PAYLOAD_INERTIA)} (kg m^2 about the COM)"
@@ -196,6 +205,8 @@ def _csv_columns(names: list[str], n_joints: int, source: str, line: int) -> dic
             column = _Column(name, "t", 0, False)
         elif name in _EXTRA_COLUMNS:
             column = _Column(name, "extra", index, False)
+        elif name in by_name:
+            column = _Column(name, by_name[name][0], by_name[name][1], False)
         elif match is None:
             raise InputError(f"unknown column {name!r}; {accepted}", hint=_column_hint(name), **where)
         else:
@@ -212,7 +223,7 @@ def _csv_columns(names: list[str], n_joints: int, source: str, line: int) -> dic
         if key in columns:
             raise InputError(
                 f"joint {column.joint + 1} is given twice, as {columns[key].name!r} and {name!r}",
-                hint="keep either the radian or the _deg column",
+                hint="keep one: the radian or the _deg column, the number or the name",
                 **where,
             )
         columns[key] = column

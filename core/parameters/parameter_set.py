@@ -266,7 +266,10 @@ def parameters_from_dict(
 def load_parameters(
     src: str | os.PathLike[str] | bytes | dict[str, Any] | None, system: RobotSystem
 ) -> ParameterSet:
-    """Load a parameter file for ``system``; ``None`` gives the built-in reference set."""
+    """Load a parameter file for ``system``; ``None`` gives the system file's own parameters
+    (a URDF's inertials, ``parameters`` in the file) or else the built-in reference set."""
+    if src is None and system.default_parameters is not None:
+        return parameters_from_dict(system.default_parameters, system, source=f"{system.name} (system file)")
     if src is None:
         if not _fits_builtin_arm(system):
             raise InputError(
