@@ -141,13 +141,16 @@ def held_joints(
     model: Urdf, base: str, contacts: Sequence[str], hold: Mapping[str, float]
 ) -> dict[str, float]:
     """Every held joint with its value: the movable joints on the way from the base link to
-    each contact link and below it (``hold`` value, else 0 clipped into the limits), the joints
-    ``hold`` names, and the mimic joints whose leader is held."""
+    each contact link, and below the contact link when there is one (``hold`` value, else 0
+    clipped into the limits), the joints ``hold`` names, and the mimic joints whose leader is
+    held.  A movable joint on a contact's way that also carries joints not held means the
+    contact moves with the arm: an error (unless ``hold`` holds that joint)."""
     up = model.ancestors(base)
     held: dict[str, float] = {}
     for c in contacts:
         path = [j for j in model.ancestors(c) if j not in up]
-        below = model.subtree_joints(c)
+        moves = any(model.joints[j].type in MOVABLE for j in path)
+        below = model.subtree_joints(c) if moves else []  # a wheel's parts ride with it
         for j in path + below:
             if model.joints[j].type in MOVABLE:
                 held[j] = hold.get(j, _default(model.joints[j]))
