@@ -193,6 +193,12 @@ def show_command(args: argparse.Namespace) -> int:
     lines.append(f"platform mass {s.lower_mass:.6g} kg, COM {_fmt(_com(s))} m in {frame}")
     for name, m, c in zip(s.body_names, s.body_mass, s.body_com_b, strict=True):
         lines.append(f"  {name}: {m:.6g} kg at {_fmt(c)} m")
+    d = s.drive
+    lines.append(
+        f"drive: wheel radius {d.wheel_radius:.6g} m, track {d.track:.6g} m, l_F {d.l_F:.6g} m, "
+        f"yaw inertia {d.yaw_inertia:.6g} kg m^2"
+    )
+    lines += [f"  assumption: {a}" for a in (*s.assumptions, *d.assumptions())]
     lines.append(f"support polygon ({s.n_edges} points, clockwise seen from above, m in {frame}):")
     lines += [f"  p{i + 1} = {_fmt(p)}" for i, p in enumerate(s.polygon_b)]
     lines.append("edge inertias (edge i: point i -> i+1), kg m^2:")

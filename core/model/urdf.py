@@ -5,8 +5,8 @@ and returns the system-file JSON object (:func:`core.model.system.load_system` a
 
 - the **platform** is the base link (default: the URDF's root), every link attached to it by
   fixed joints (also above it, when the base link is not the root: re-rooting over fixed
-  joints), and the joints on the way from the base link to each contact link, with the
-  contact links' subtrees, **held** rigid;
+  joints), and the movable joints on the way from the base link to each contact link (and,
+  when there is one, every joint below that contact link: a wheel's parts), **held** rigid;
 - every other revolute, continuous or prismatic joint is **carried**: it starts a body of
   ``arm.tree`` (:mod:`core.model.tree`); fixed and held joints merge a link into its parent
   body (placement composed; inertial summed; listed in the body's ``links``);
@@ -20,7 +20,8 @@ and returns the system-file JSON object (:func:`core.model.system.load_system` a
   R the inertial frame's orientation in it); kg m^2, kg m, kg;
 - ``platform``: mass, COM and inertia about the COM (base link axes) of every platform link's
   inertial; the support polygon and edge inertias (:mod:`core.model.urdf_contacts`);
-  ``drive.yaw_inertia`` = the platform's Izz about its COM;
+  ``drive.yaw_inertia`` = the platform's Izz about its COM, and the drive wheels' radius and
+  track when two contact links are recognised as a differential drive's wheels;
 - frames: the base link frame is S_b = S_0 (mount identity, z up, REP 103): the base wrench
   columns are in the base link frame, about its origin.
 
@@ -42,10 +43,14 @@ from tipover.core.errors import InputError
 from tipover.core.frames import homogeneous
 from tipover.core.model.system import load_system
 from tipover.core.model.tree import axis_rotation
-from tipover.core.model.urdf_contacts import edge_inertias, link_lowest_points, support_polygon
+from tipover.core.model.urdf_contacts import drive_wheels, edge_inertias, link_lowest_points, support_polygon
 from tipover.core.model.urdf_xml import MAX_URDF_BYTES, MOVABLE, Joint, Urdf, read_urdf
 
 UrdfSource = str | os.PathLike[str] | bytes
+NO_DRIVE = (
+    "drive: no two contact links were recognised as a differential drive's wheels; "
+    "platform.drive's wheel_radius, track and l_F are the Adept Lynx defaults"
+)
 
 
 def rpy_of(R: np.ndarray) -> tuple[float, float, float]:
@@ -358,6 +363,7 @@ def system_from_urdf(
         for c in contacts
     }
     polygon = support_polygon(points, source)
+    drive = drive_wheels(model, contacts, place, model.ancestors(base))
     tool_spec = _tool(model, tool, place, names, bodies)
     sha = hashlib.sha256(data).hexdigest()
     doc: dict[str, Any] = {
@@ -372,7 +378,8 @@ def system_from_urdf(
             "edge_inertia": edge_inertias(polygon, M, com, I_c).tolist(),
             "bodies": [{"name": "platform", "mass": M, "com": com.tolist(), "inertia": _six(I_c)}],
             "contacts": contacts,
-            "drive": {"yaw_inertia": float(I_c[2, 2])},
+            "drive": {**(drive or {}), "yaw_inertia": float(I_c[2, 2])},
+            "assumptions": [] if drive else [NO_DRIVE],
         },
         "parameters": {
             "format": "standard",

@@ -17,6 +17,12 @@ link; the points within tolerance of the link's lowest z are kept):
 **Support polygon**: the convex hull in xy of every contact link's lowest points, collinear and
 coincident (1e-6 m) points dropped, clockwise seen from above, z = the lowest contact z.
 
+**Drive** (``platform.drive``, :class:`core.model.system.DriveSpec`): when exactly two contact
+links are wheels (a continuous joint on their way from the base link, the only movable one, and
+one cylinder collision coaxial with it) on one axle along the base link's y axis, through the
+z axis: ``wheel_radius`` = their radius, ``track`` = the distance of their centres, ``l_F`` =
+−x of the axle's midpoint P (the base link origin is F).
+
 **Edge inertias**: edge i runs from polygon point i to point i+1 (the last closes the polygon),
 unit direction a_i; ``I_i = a_iᵀ [I_c + m (|r|² E − r rᵀ)] a_i`` with r = platform COM − point i
 and I_c the platform's inertia about its COM: the platform's moment of inertia about the edge
@@ -33,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from tipover.core.errors import InputError
-from tipover.core.model.urdf_xml import MAX_URDF_BYTES, Urdf, parse_floats
+from tipover.core.model.urdf_xml import MAX_URDF_BYTES, MOVABLE, Urdf, parse_floats
 from tipover.core.model.urdf_xml import _origin as origin_of
 
 MESH_SUFFIXES = (".stl", ".dae", ".obj", ".ply")
@@ -283,3 +289,34 @@ def edge_inertias(polygon: np.ndarray, mass: float, com: np.ndarray, I_c: np.nda
         J = I_c + mass * (r @ r * np.eye(3) - np.outer(r, r))
         out.append(float(ai @ J @ ai))
     return np.array(out)
+
+
+def drive_wheels(
+    model: Urdf, contacts: Sequence[str], place: dict[str, tuple[int, np.ndarray]], up: Sequence[str]
+) -> dict[str, float] | None:
+    """``{"wheel_radius", "track", "l_F"}`` (m) of a differential drive recognised among the
+    contact links (module docstring), None when there is none; ``place[link] = (owner, T (4, 4)
+    in the base link frame)``, ``up`` the joints above the base link."""
+    wheels = []
+    for c in contacts:
+        path = [j for j in model.ancestors(c) if j not in up and model.joints[j].type in MOVABLE]
+        collisions = model.links[c].element.findall("collision")
+        geometry = collisions[0].find("geometry") if len(collisions) == 1 else None
+        shapes = [] if geometry is None else list(geometry)
+        if len(path) != 1 or model.joints[path[0]].type != "continuous" or len(shapes) != 1:
+            continue
+        if shapes[0].tag != "cylinder":
+            continue
+        j = model.joints[path[0]]
+        axis = place[j.child][1][:3, :3] @ j.axis
+        T = place[c][1] @ origin_of(collisions[0].find("origin"), "", model.source)[2]
+        (r,) = parse_floats(shapes[0].get("radius"), 1, None, f"link[@name='{c}']/collision[1]", model.source)
+        if abs(abs(T[:3, 2] @ axis) - 1.0) < 1e-9 and abs(abs(axis[1]) - 1.0) < 1e-9:
+            wheels.append((T[:3, 3], r))
+    if len(wheels) != 2:
+        return None
+    (c1, r1), (c2, r2) = wheels
+    mid = 0.5 * (c1 + c2)
+    if abs(r1 - r2) > 1e-9 or abs(c1[0] - c2[0]) > 1e-6 or abs(c1[2] - c2[2]) > 1e-6 or abs(mid[1]) > 1e-6:
+        return None
+    return {"wheel_radius": r1, "track": float(abs(c1[1] - c2[1])), "l_F": float(-mid[0]) + 0.0}

@@ -264,3 +264,19 @@ def test_panda_finger_held_holds_its_mimic():
     assert s.tree.coordinate_names == tuple(f"panda_joint{i}" for i in range(1, 8))
     model = pin.buildModelFromXML(text)
     assert max_pose_error(s, model, random_coordinates(s, np.random.default_rng(1)))[0] < 1e-12
+
+
+def test_tiago_drive_wheels_are_recognised(tiago_base_link):
+    # wheel_{right,left}_joint continuous at y = ∓0.2022 on base_link, cylinders r = 0.0985
+    drive = tiago_base_link["platform"]["drive"]
+    assert drive["wheel_radius"] == pytest.approx(0.0985, abs=1e-15)
+    assert drive["track"] == pytest.approx(2 * 0.2022, abs=1e-15)
+    assert drive["l_F"] == pytest.approx(0.0, abs=1e-15)  # the axle's midpoint is under base_link
+    assert tiago_base_link["platform"]["assumptions"] == []
+    s = load_system(tiago_base_link)
+    assert s.drive.track == pytest.approx(0.4044) and not any(
+        "wheel_radius" in a for a in s.drive.assumptions()
+    )
+    cart = system_from_urdf(cart_under(UR5.read_text(), "world").encode(), contacts=WHEELS)
+    assert "Adept Lynx defaults" in cart["platform"]["assumptions"][0]
+    assert set(cart["platform"]["drive"]) == {"yaw_inertia"}

@@ -308,6 +308,7 @@ def test_show_prints_coordinates_held_joints_bodies_platform_polygon(tmp_path, c
     assert "torso_lift_link <- platform (joint torso_lift_joint)" in text
     assert "platform mass " in text and " kg, COM [" in text
     assert "p3 = [0, 0.2222, -0.0985]" in text and "e6: " in text
+    assert "drive: wheel radius 0.0985 m, track 0.4044 m, l_F 0 m" in text
     assert (
         main(["system", "show", str(Path(__file__).parents[2] / "core/presets/roberta_p80_on_lynx.json")])
         == 0
