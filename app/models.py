@@ -102,6 +102,8 @@ class SystemRevision(Base):
     warn_alpha_hat: Mapped[float | None] = mapped_column(Float)
     warn_margin_mm: Mapped[float | None] = mapped_column(Float)
     comment: Mapped[str | None] = mapped_column(Text)
+    # a robot description package (URDF + meshes) the document was imported from (0007)
+    package_key: Mapped[str | None] = mapped_column(ForeignKey("blobs.key"))
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id"))
     created_at: Mapped[datetime] = mapped_column(TS, default=utcnow)
 

@@ -11,6 +11,7 @@ from sqlalchemy import case, select
 from sqlalchemy.orm import Session
 
 from tipover.app import audit, blobs
+from tipover.app.analyses.compute import system_of
 from tipover.app.analyses.schemas import AnalysisOut, AnalysisQuery
 from tipover.app.common import Page, PageParams, created_between, fetch, matching, paginate, sort_by
 from tipover.app.errors import Conflict, Unprocessable
@@ -47,7 +48,7 @@ def current_revisions(
         system_id = system_id if system_id is not None else systems.default_system_id(db)
         ps = parameter_sets.default_for_system(db, system_id)
     sysrev = systems.latest_revision(db, system_id)
-    n = len(sysrev.document["arm"]["dh"])
+    n = system_of(sysrev).n_joints
     if traj.n_joints != n:
         raise Conflict(f"trajectory {traj.id} has {traj.n_joints} joints, system {system_id} has {n}")
     return traj, sysrev, parameter_sets.latest_revision(db, ps.id)

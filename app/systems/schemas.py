@@ -31,6 +31,9 @@ class RevisionOut(Out):
 class SystemRevisionOut(RevisionOut):
     system_id: int
     document: dict[str, Any]
+    package_key: str | None = Field(
+        None, description="SHA-256 of the robot description package it was imported from (its meshes)"
+    )
     warn_alpha_hat: float | None
     warn_margin_mm: float | None
 

@@ -34,14 +34,16 @@ def default_system_id(db: Session) -> int:
     return sid
 
 
-def create(db: Session, body: SystemIn, user_id: int | None) -> System:
+def create(db: Session, body: SystemIn, user_id: int | None, package_key: str | None = None) -> System:
     system = load_system(body.document)  # validates; InputError -> 422
     row = audit.added(db, System(name=system.name), user_id, "create", "system", name=system.name)
-    add_revision(db, row, body, user_id)
+    add_revision(db, row, body, user_id, package_key)
     return row
 
 
-def add_revision(db: Session, row: System, body: SystemIn, user_id: int | None) -> SystemRevision:
+def add_revision(
+    db: Session, row: System, body: SystemIn, user_id: int | None, package_key: str | None = None
+) -> SystemRevision:
     row.name = load_system(body.document).name
     rev = SystemRevision(
         system_id=row.id,
@@ -51,6 +53,7 @@ def add_revision(db: Session, row: System, body: SystemIn, user_id: int | None) 
         warn_alpha_hat=body.warn_alpha_hat,
         warn_margin_mm=body.warn_margin_mm,
         comment=body.comment,
+        package_key=package_key,
         created_by=user_id,
     )
     return revisions.store(db, rev, "system", row.id, user_id)

@@ -1,0 +1,182 @@
+"""Systems from robot description packages (URDF + meshes in a .zip / .tar.gz): stored once as a
+blob, analysed end to end by a real worker; hostile packages refused with a 422 naming the
+member or URDF element, and nothing stored."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import tarfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sqlalchemy import func, select
+
+from tipover.app.models import Blob, System, SystemRevision
+
+from .conftest import run_worker
+
+API = "/api/v1"
+ERD = "example-robot-data"
+TIAGO_CONTACTS = ",".join(
+    ["wheel_right_link", "wheel_left_link"]
+    + [f"caster_{a}_{b}_2_link" for a in ("front", "back") for b in ("right", "left")]
+)
+
+
+def _share() -> Path:
+    import importlib.metadata
+
+    dist = importlib.metadata.distribution("example-robot-data")
+    for f in dist.files or []:
+        if str(f).endswith("tiago_description/robots/tiago_no_hand.urdf"):
+            return Path(dist.locate_file(f)).parents[4]  # .../share (holds example-robot-data/)
+    pytest.skip("example-robot-data is not installed")
+
+
+@pytest.fixture(scope="module")
+def tiago_package() -> bytes:
+    """tiago_description as a user packs it: package:// paths resolve inside the archive."""
+    root = _share() / ERD / "robots" / "tiago_description"
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        tar.add(root, arcname=f"{ERD}/robots/tiago_description")
+    return buf.getvalue()
+
+
+def _counts(service) -> tuple[int, int, int]:  # type: ignore[no-untyped-def]
+    with service.db.session() as s:
+        return tuple(s.scalar(select(func.count()).select_from(t)) for t in (System, SystemRevision, Blob))  # type: ignore[return-value]
+
+
+def _post(service, data: bytes, role: str = "admin", name: str = "tiago.tar.gz", **fields):  # type: ignore[no-untyped-def]
+    form = {"contacts": TIAGO_CONTACTS, "urdf": f"{ERD}/robots/tiago_description/robots/tiago_no_hand.urdf"}
+    form |= {k: v for k, v in fields.items() if v is not None}
+    form = {k: v for k, v in form.items() if v != ""}
+    return service.client.post(
+        f"{API}/systems/package",
+        files={"file": (name, data, "application/gzip")},
+        data=form,
+        headers=service.as_(role),
+    )
+
+
+def test_a_tiago_package_becomes_a_system_and_its_analysis_runs(service, tiago_package):  # type: ignore[no-untyped-def]
+    before = _counts(service)
+    r = _post(service, tiago_package, comment="from tiago_description")
+    assert r.status_code == 201, r.text
+    latest = r.json()["latest"]
+    assert latest["package_key"] == hashlib.sha256(tiago_package).hexdigest()
+    doc = latest["document"]
+    bodies = doc["arm"]["tree"]["bodies"]
+    joints = [b["joint"] for b in bodies if not b.get("mimic")]
+    assert joints[0] == "torso_lift_joint" and {f"arm_{i}_joint" for i in range(1, 8)} <= set(joints)
+    assert doc["source"]["urdf"].endswith("tiago_no_hand.urdf")
+    assert not any(d.startswith("/") for d in doc["source"]["package_dirs"])  # no server paths leak
+    assert _counts(service)[0] == before[0] + 1
+
+    # a trajectory with the URDF's joint names as columns, analysed by the real worker
+    t = np.linspace(0.0, 1.0, 201)
+    cols = {"t": t} | {j: 0.2 + 0.1 * np.sin(2 * np.pi * (k + 1) * t / 3) for k, j in enumerate(joints)}
+    csv = (
+        ",".join(cols) + "\n" + "\n".join(",".join(f"{cols[c][i]:.9g}" for c in cols) for i in range(len(t)))
+    )
+    ed = service.as_("editor")
+    sid = r.json()["id"]
+    up = service.client.post(
+        f"{API}/trajectories?system_id={sid}",
+        files={"file": ("tiago.csv", csv.encode(), "text/csv")},
+        headers=ed,
+    )
+    assert up.status_code == 201, up.text
+    # the system got its URDF's inertials as its parameter set: an analysis needs nothing else
+    sets = service.client.get(f"{API}/parameter-sets?system_id={sid}", headers=ed).json()["items"]
+    assert [x["name"] for x in sets] == ["tiago URDF inertials (system revision 1)"]
+    a = service.client.post(
+        f"{API}/analyses",
+        json={"trajectory_id": up.json()["id"], "system_id": sid},
+        headers=ed,
+    )
+    assert a.status_code == 202, a.text
+    assert run_worker(service, jobs=1) == 1
+    done = service.client.get(f"{API}/analyses/{a.json()['id']}", headers=ed).json()
+    assert done["status"] == "done", done
+    assert done["summary"]["wrench_frame"] == "base_footprint"
+    assert done["summary"]["samples"] == 201
+
+
+def _tar(members: dict[str, bytes], link: tuple[str, str] | None = None) -> bytes:
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        for name, data in members.items():
+            info = tarfile.TarInfo(name)
+            info.size = len(data)
+            tar.addfile(info, io.BytesIO(data))
+        if link:
+            info = tarfile.TarInfo(link[0])
+            info.type, info.linkname = tarfile.SYMTYPE, link[1]
+            tar.addfile(info)
+    return buf.getvalue()
+
+
+def _zip(members: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+    return buf.getvalue()
+
+
+URDF = b"""<robot name="r"><link name="base"><inertial><mass value="1"/>
+<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"""
+
+
+@pytest.mark.parametrize(
+    ("package", "fields", "expected"),
+    [
+        (_tar({"../evil.urdf": URDF}), {"urdf": ""}, "outside the package"),
+        (_tar({"/etc/evil.urdf": URDF}), {"urdf": ""}, "outside the package"),
+        (_zip({"a/../../evil.urdf": URDF}), {"urdf": ""}, "outside the package"),
+        (_tar({"r.urdf": URDF}, link=("meshes", "/etc")), {"urdf": ""}, "link or a device"),
+        (b"this is not an archive at all", {"urdf": ""}, "not a readable"),
+        (_tar({"readme.txt": b"hi"}), {"urdf": ""}, "no .urdf"),
+        (_tar({"a.urdf": URDF, "b.urdf": URDF}), {"urdf": ""}, "2 URDFs"),
+        (_tar({"r.urdf": URDF}), {"urdf": "other.urdf"}, "no file 'other.urdf'"),
+        (
+            _tar({"r.urdf": b"<robot name='r'><link name='base'/>"}),
+            {"urdf": "", "contacts": "base"},
+            "r.urdf",
+        ),
+        (_tar({"r.urdf": URDF}), {"urdf": "", "contacts": "nope"}, "nope"),
+        (_tar({"r.urdf": URDF}), {"urdf": "", "hold": "nonsense"}, "JOINT=VALUE"),
+    ],
+)
+def test_hostile_or_broken_packages_are_refused_and_nothing_is_stored(service, package, fields, expected):  # type: ignore[no-untyped-def]
+    before = _counts(service)
+    r = _post(service, package, **fields)
+    assert r.status_code == 422, r.text
+    assert expected in r.text
+    assert _counts(service) == before
+
+
+def test_a_package_that_unpacks_too_large_stops_at_the_limit(service, monkeypatch):  # type: ignore[no-untyped-def]
+    from tipover.app.systems import package
+
+    monkeypatch.setattr(package, "MAX_BYTES", 1000)
+    before = _counts(service)
+    bomb = _zip({"r.urdf": URDF, "meshes/big.stl": b"\0" * 50_000})  # 50 kB of zeros deflate to ~100 B
+    assert len(bomb) < 1000
+    r = _post(service, bomb, urdf="")
+    assert r.status_code == 422 and "unpacks to more than" in r.text
+    assert _counts(service) == before
+
+
+@pytest.mark.parametrize(("role", "status"), [(None, 401), ("editor", 403), ("operator", 403)])
+def test_only_an_admin_adds_a_package_and_the_body_is_not_read_before(service, role, status):  # type: ignore[no-untyped-def]
+    headers = {} if role is None else service.as_(role)
+    r = service.client.post(
+        f"{API}/systems/package", files={"file": ("x.zip", b"PK\x03\x04", "application/zip")}, headers=headers
+    )
+    assert r.status_code == status
