@@ -10,11 +10,11 @@ Scene tree (names carry the frame the node's pose is expressed in):
   on its COM) and ``/platform/wrench`` (arrow, S_b);
 - ``/polygon`` pose T_w_b; children ``/polygon/e1 .. /polygon/em`` (one line segment per
   support-polygon edge, edge i from point i to point i+1, on the floor) with labels;
-- ``/arm`` pose T_w_0; ``/arm/link_0`` = S_0, ``/arm/link_1 .. /arm/link_n`` pose T_0_i
-  (:func:`core.mechanics.kinematics.forward_kinematics`), ``/arm/flange`` pose T_0_e with axes and
-  ``/arm/flange/payload_j`` boxes while held.  Each ``/arm/link_k`` carries the bones from
-  its origin to the origin of S_{k+1} (constant in S_k for MDH: RotX TransX first, then
-  RotZ TransZ) and, for k >= 1, the joint housing along z_k;
+- ``/arm`` pose T_w_0; ``/arm/link_0`` = S_0, ``/arm/link_1 .. /arm/link_nb`` the bodies' poses
+  T_0_i (:func:`core.mechanics.kinematics.forward_kinematics`), ``/arm/flange`` pose T_0_e with
+  axes and ``/arm/flange/payload_j`` boxes while held; the bones and joint housings on them
+  (:mod:`app.viz.skeleton`), or, for a system imported from a robot description package,
+  ``/robot`` with the robot's own meshes posed per sample (:mod:`app.viz.robot_meshes`);
 - ``/com`` the whole-system static COM projected on the floor (W), ``/com_drop`` the line
   from the COM itself down to it; ``/zmp`` the ZMP on the floor (W, :func:`core.stability.criteria.zmp_b`);
 - ``/polygon/e<i>/label`` "e<i> <margin> mm" (M_i / total weight at the frame's sample) and
@@ -38,13 +38,16 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import viser
 import viser.transforms as vtf
 
+from tipover.app.viz.robot_meshes import RobotMeshes, add_meshes
+from tipover.app.viz.skeleton import add_skeleton
 from tipover.core.frames import homogeneous, rot_z
-from tipover.core.mechanics.kinematics import forward_kinematics, link_offset
+from tipover.core.mechanics.kinematics import forward_kinematics
 from tipover.core.model.system import RobotSystem
 from tipover.core.parameters.parameter_set import ParameterSet
 from tipover.core.stability.criteria import net_wrench_b, zmp_b
@@ -73,8 +76,6 @@ PAYLOAD_DENSITY = 1000.0
 """kg/m^3: a payload is drawn as a cube of water of its mass (display only)."""
 UPPER_BODY_FOOTPRINT = 0.6
 """Footprint of the lower bodies above the first, relative to the polygon's bounding box."""
-BONE_RADIUS_M = 0.04
-JOINT_RADIUS_M, JOINT_LENGTH_M = 0.055, 0.12
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +92,8 @@ class SceneInput:
         columns of a moving-platform analysis, else standing at the origin
     payloads : held payloads (:data:`PayloadSpec`)
     warn_alpha_hat, warn_margin_mm : warning thresholds of the system (amber band)
+    meshes : the robot's own URDF and meshes (a system imported from a package), else the
+        skeleton and boxes for the platform's bodies
     """
 
     system: RobotSystem
@@ -102,6 +105,7 @@ class SceneInput:
     payloads: Sequence[PayloadSpec] = ()
     warn_alpha_hat: float | None = None
     warn_margin_mm: float | None = None
+    meshes: RobotMeshes | None = None
 
     def __post_init__(self) -> None:
         N, n, m = len(self.t), self.system.n_joints, self.system.n_edges
@@ -224,6 +228,8 @@ class SceneHandles:
     zmp: viser.BoxHandle | None = None
     labels: list[viser.LabelHandle] | None = None
     time: viser.LabelHandle | None = None
+    robot: viser.FrameHandle | None = None  # /robot, the URDF's root (with meshes)
+    robot_urdf: Any = None  # its viser.extras.ViserUrdf
 
 
 def floor_height(system: RobotSystem) -> float:
@@ -254,7 +260,7 @@ def p_b_com(
     """
     R_0, p_0 = forward_kinematics(system, np.asarray(q, dtype=float)[None])
     R_b, p_b = system.R_b_0 @ R_0[0], p_0[0] @ system.R_b_0.T + system.p_b_0
-    n = system.n_joints
+    n = system.n_bodies
     ms, m = params.p_std[:, 6:9], params.p_std[:, 9]
     first = (m[:, None] * p_b[:n]).sum(axis=0) + np.einsum("ijk,ik->j", R_b[:n], ms)
     first += system.body_mass @ system.body_com_b
@@ -307,46 +313,10 @@ def _wxyz(R: np.ndarray) -> np.ndarray:
     return vtf.SO3.from_matrix(R).wxyz
 
 
-def _add_bone(scene: viser.SceneApi, name: str, a: np.ndarray, b: np.ndarray) -> None:
-    """A cylinder from a to b (3,) m, in the parent frame (viser cylinders run along local z)."""
-    d = b - a
-    length = float(np.linalg.norm(d))
-    if length < 1e-9:
-        return
-    u = d / length
-    axis = np.cross([0.0, 0.0, 1.0], u)
-    s = float(np.linalg.norm(axis))
-    if s > 1e-12:
-        rot = vtf.SO3.exp(axis / s * float(np.arctan2(s, u[2])))
-    else:
-        rot = vtf.SO3.from_x_radians(0.0 if u[2] > 0 else np.pi)
-    scene.add_cylinder(
-        name, radius=BONE_RADIUS_M, height=length, color=(190, 194, 204), wxyz=rot.wxyz, position=(a + b) / 2
-    )
-
-
-def _add_arm(scene: viser.SceneApi, inp: SceneInput) -> tuple[viser.FrameHandle, list[viser.FrameHandle]]:
-    system = inp.system
-    arm = scene.add_frame("/arm", show_axes=False)
-    n = system.n_joints
-    names = [f"/arm/link_{k}" for k in range(n + 1)] + ["/arm/flange"]
-    frames = [scene.add_frame(names[0], show_axes=False)]
-    frames += [scene.add_frame(name, show_axes=False) for name in names[1 : n + 1]]
-    frames.append(scene.add_frame(names[-1], axes_length=0.1, axes_radius=0.006))
-    rows = [*system.dh, system.flange]
-    for k, (alpha, d, _, r) in enumerate(rows):
-        elbow = np.array([d, 0.0, 0.0])
-        _add_bone(scene, f"{names[k]}/bone_d", np.zeros(3), elbow)
-        _add_bone(scene, f"{names[k]}/bone_r", elbow, link_offset(alpha, d, r))
-        if k >= 1:
-            scene.add_cylinder(
-                f"{names[k]}/joint", radius=JOINT_RADIUS_M, height=JOINT_LENGTH_M, color=(90, 110, 140)
-            )
-    return arm, frames[1:]
-
-
-def _add_platform(scene: viser.SceneApi, system: RobotSystem) -> viser.FrameHandle:
+def _add_platform(scene: viser.SceneApi, system: RobotSystem, *, boxes: bool = True) -> viser.FrameHandle:
     platform = scene.add_frame("/platform", show_axes=False)
+    if not boxes:
+        return platform
     xy = system.polygon_b[:, :2]
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     bottom = float(system.polygon_b[:, 2].mean())
@@ -402,9 +372,10 @@ def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHan
     """Create every node of the scene, posed at sample k; returns the handles to animate."""
     system = inp.system
     scene.add_grid("/floor", width=4.0, height=4.0, cell_size=0.1, section_size=0.5)
-    platform = _add_platform(scene, system)
+    platform = _add_platform(scene, system, boxes=inp.meshes is None)
     polygon, edges, labels = _add_polygon(scene, system)
-    arm, links = _add_arm(scene, inp)
+    arm, links = add_skeleton(scene, system, bones=inp.meshes is None)
+    robot, robot_urdf = add_meshes(scene, inp.meshes) if inp.meshes is not None else (None, None)
     payloads = [
         scene.add_box(
             f"/arm/flange/payload_{j + 1}",
@@ -434,7 +405,20 @@ def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHan
         head_length=0.06,
     )
     handles = SceneHandles(
-        platform, polygon, arm, links, edges, payloads, com, wrench, com_drop, zmp, labels, time
+        platform,
+        polygon,
+        arm,
+        links,
+        edges,
+        payloads,
+        com,
+        wrench,
+        com_drop,
+        zmp,
+        labels,
+        time,
+        robot,
+        robot_urdf,
     )
     update_frame(handles, inp, k)
     return handles
@@ -451,6 +435,10 @@ def update_frame(handles: SceneHandles, inp: SceneInput, k: int) -> None:
     R_0, p_0 = forward_kinematics(system, inp.q[k][None])
     for node, R, p in zip(handles.links, R_0[0], p_0[0], strict=True):
         node.wxyz, node.position = _wxyz(R), p
+    if handles.robot is not None and inp.meshes is not None:
+        handles.robot_urdf.update_cfg(inp.meshes.cfg_of(system, inp.q[k]))
+        T = T_wb @ inp.meshes.T_b_root()
+        handles.robot.wxyz, handles.robot.position = _wxyz(T[:3, :3]), T[:3, 3]
     crit = int(inp.critical[k])
     for i, edge in enumerate(handles.edges):
         color = LEVEL_COLORS[int(inp.edge_level[k, i])]

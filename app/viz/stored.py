@@ -28,7 +28,9 @@ from tipover.app.models import (
     Trajectory,
 )
 from tipover.app.storage import timeline_from_parquet, trajectory_from_npz
+from tipover.app.systems.package import unpacked
 from tipover.app.viz.recording import record_scene
+from tipover.app.viz.robot_meshes import RobotMeshes, load_meshes
 from tipover.app.viz.scene import SceneInput
 
 log = logging.getLogger("tipover.scene")
@@ -47,6 +49,7 @@ def scene_input(db: Session, analysis: Analysis) -> SceneInput:
     columns = {name: table.column(name).to_numpy() for name in table.column_names}
     payloads = (*trajectory.payloads, *options_payloads(dict(analysis.options or {})))
     return SceneInput(
+        meshes=package_meshes(db, sysrev),
         system=system,
         t=np.asarray(columns["t"]),
         q=trajectory.q,
@@ -56,6 +59,17 @@ def scene_input(db: Session, analysis: Analysis) -> SceneInput:
         warn_alpha_hat=sysrev.warn_alpha_hat,
         warn_margin_mm=sysrev.warn_margin_mm,
     )
+
+
+def package_meshes(db: Session, sysrev: SystemRevision) -> RobotMeshes | None:
+    """The robot's own meshes when the revision came from a robot description package."""
+    if sysrev.package_key is None:
+        return None
+    source = dict(sysrev.document.get("source") or {})
+    root = unpacked(sysrev.package_key, blobs.get(db, sysrev.package_key))
+    dirs = [root / d for d in source.get("package_dirs", ["."])]
+    tree = sysrev.document["arm"]["tree"]
+    return load_meshes(root / source["urdf"], root, dirs, str(tree.get("base_link", "base_link")))
 
 
 def record(db: Database, analysis_id: int) -> bytes | None:

@@ -180,3 +180,52 @@ def test_only_an_admin_adds_a_package_and_the_body_is_not_read_before(service, r
         f"{API}/systems/package", files={"file": ("x.zip", b"PK\x03\x04", "application/zip")}, headers=headers
     )
     assert r.status_code == status
+
+
+def test_the_scene_of_a_package_system_carries_its_meshes_posed_by_the_analysis(service, tiago_package):  # type: ignore[no-untyped-def]
+    """The recorded scene has the URDF's links under /robot with their meshes, and the frame
+    poses the links at the analysed joint values (yourdfpy's FK against ours)."""
+    from tipover.app.models import Analysis
+    from tipover.app.viz.robot_meshes import RobotMeshes
+    from tipover.app.viz.stored import record, scene_input
+    from tipover.core.mechanics.kinematics import forward_kinematics
+
+    r = _post(service, tiago_package)
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    joints = [b["joint"] for b in r.json()["latest"]["document"]["arm"]["tree"]["bodies"]]
+    t = np.linspace(0.0, 0.5, 51)
+    cols = {"t": t} | {j: 0.1 + 0.05 * np.sin(4 * t + k) for k, j in enumerate(joints)}
+    csv = (
+        ",".join(cols) + "\n" + "\n".join(",".join(f"{cols[c][i]:.9g}" for c in cols) for i in range(len(t)))
+    )
+    ed = service.as_("editor")
+    up = service.client.post(
+        f"{API}/trajectories?system_id={sid}", files={"file": ("t.csv", csv.encode(), "text/csv")}, headers=ed
+    )
+    a = service.client.post(
+        f"{API}/analyses", json={"trajectory_id": up.json()["id"], "system_id": sid}, headers=ed
+    )
+    assert run_worker(service, jobs=1) == 1
+    with service.db.session() as s:
+        inp = scene_input(s, s.get(Analysis, a.json()["id"]))
+    meshes = inp.meshes
+    assert isinstance(meshes, RobotMeshes)
+    # yourdfpy's pose of the arm's last link at sample 10 equals our body pose (base link frame)
+    k = 10
+    meshes.urdf.update_cfg(meshes.cfg_of(inp.system, inp.q[k]))
+    T_root_link = meshes.urdf.get_transform("arm_7_link", meshes.urdf.base_link)
+    T_b_link = meshes.T_b_root() @ T_root_link
+    R, p = forward_kinematics(inp.system, inp.q[k][None])
+    i = inp.system.tree.body_index("arm_7_link")
+    np.testing.assert_allclose(T_b_link[:3, :3], R[0, i], atol=1e-9)
+    np.testing.assert_allclose(T_b_link[:3, 3], p[0, i], atol=1e-9)
+    blob = record(service.db, a.json()["id"])
+    assert blob is not None
+    from .test_viz import decode, replay
+
+    nodes = replay(decode(blob), until=1e9)
+    meshes_drawn = [n for n, v in nodes.items() if n.startswith("/robot/") and v["type"] == "GlbMessage"]
+    assert len(meshes_drawn) >= 20, sorted(meshes_drawn)
+    assert "/polygon/e6" in nodes and "/polygon/e7" not in nodes  # the 6-point polygon
+    assert not any(n.startswith("/arm/link_1/bone") for n in nodes)  # meshes, not the skeleton
