@@ -39,8 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from tipover.core.errors import InputError
-from tipover.core.model.urdf_xml import MAX_URDF_BYTES, MOVABLE, Urdf, parse_floats
-from tipover.core.model.urdf_xml import _origin as origin_of
+from tipover.core.model.urdf_xml import MAX_URDF_BYTES, MOVABLE, Urdf, parse_floats, parse_origin
 
 MESH_SUFFIXES = (".stl", ".dae", ".obj", ".ply")
 HEIGHT_TOLERANCE = 1e-3
@@ -198,7 +197,7 @@ def link_lowest_points(
     found = []
     for k, col in enumerate(collisions, start=1):
         where = f"link[@name='{link}']/collision[{k}]"
-        _, _, T = origin_of(col.find("origin"), where, src)
+        _, _, T = parse_origin(col.find("origin"), where, src)
         geom = col.find("geometry")
         shapes = [] if geom is None else list(geom)
         if not shapes:
@@ -309,7 +308,7 @@ def drive_wheels(
             continue
         j = model.joints[path[0]]
         axis = place[j.child][1][:3, :3] @ j.axis
-        T = place[c][1] @ origin_of(collisions[0].find("origin"), "", model.source)[2]
+        T = place[c][1] @ parse_origin(collisions[0].find("origin"), "", model.source)[2]
         (r,) = parse_floats(shapes[0].get("radius"), 1, None, f"link[@name='{c}']/collision[1]", model.source)
         if abs(abs(T[:3, 2] @ axis) - 1.0) < 1e-9 and abs(abs(axis[1]) - 1.0) < 1e-9:
             wheels.append((T[:3, 3], r))

@@ -153,7 +153,7 @@ def parse_floats(
     return tuple(out)
 
 
-def _origin(elem: ET.Element | None, where: str, source: str) -> tuple[tuple, tuple, np.ndarray]:
+def parse_origin(elem: ET.Element | None, where: str, source: str) -> tuple[tuple, tuple, np.ndarray]:
     """``<origin xyz rpy>`` (both default 0) -> (xyz, rpy, T (4, 4))."""
     if elem is None:
         xyz: tuple = (0.0, 0.0, 0.0)
@@ -199,7 +199,7 @@ def parse_xml(data: bytes, source: str) -> ET.Element:
 
 def _inertial(elem: ET.Element, link: str, source: str) -> Inertial:
     where = _where("link", link, "/inertial")
-    _, _, T = _origin(elem.find("origin"), where, source)
+    _, _, T = parse_origin(elem.find("origin"), where, source)
     mass_el = elem.find("mass")
     if mass_el is None:
         raise InputError("<inertial> without <mass>", source=source, field=where)
@@ -262,7 +262,7 @@ def _joint(elem: ET.Element, source: str) -> Joint:
         if not link:
             raise InputError(f"joint without <{tag} link=...>", source=source, field=f"{where}/{tag}@link")
         ends.append(link)
-    xyz, rpy, T = _origin(elem.find("origin"), where, source)
+    xyz, rpy, T = parse_origin(elem.find("origin"), where, source)
     axis_el = elem.find("axis")
     axis = np.array(
         parse_floats(
