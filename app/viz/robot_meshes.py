@@ -93,10 +93,43 @@ def load_meshes(urdf_path: Path, root: Path, package_dirs: Sequence[Path], base_
     return RobotMeshes(urdf, base_link)
 
 
-def add_meshes(scene: viser.SceneApi, meshes: RobotMeshes) -> tuple[viser.FrameHandle, Any]:
-    """``/robot`` and the URDF's links under it; returns (the root frame, the ViserUrdf)."""
+PLATFORM_OPACITY = 0.3
+"""The platform's own meshes are see-through: the support polygon and its coloured edges lie
+under the platform's footprint (a wheeled base covers them from every view)."""
+
+
+class _SeeThroughPlatform:
+    """The scene as ViserUrdf sees it: meshes of the platform's links (``platform``) drawn
+    see-through in their own colour, every other call passed on."""
+
+    def __init__(self, scene: viser.SceneApi, platform: set[str]) -> None:
+        self._scene, self._platform = scene, platform
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._scene, name)
+
+    def add_mesh_trimesh(self, name: str, mesh: Any, **kwargs: Any) -> Any:
+        link = name.rstrip("/").split("/")[-2]  # ViserUrdf names a mesh <root>/visual/.../<link>/<mesh>
+        if link not in self._platform:
+            return self._scene.add_mesh_trimesh(name, mesh, **kwargs)
+        try:
+            rgb = tuple(int(c) for c in mesh.visual.main_color[:3])
+        except (AttributeError, ValueError, TypeError):
+            rgb = (150, 160, 175)
+        return self._scene.add_mesh_simple(
+            name, mesh.vertices, mesh.faces, color=rgb, opacity=PLATFORM_OPACITY
+        )
+
+
+def add_meshes(
+    scene: viser.SceneApi, meshes: RobotMeshes, carried_links: set[str]
+) -> tuple[viser.FrameHandle, Any]:
+    """``/robot`` and the URDF's links under it, the platform's (every link not in
+    ``carried_links``) see-through; returns (the root frame, the ViserUrdf)."""
     from viser.extras import ViserUrdf
 
     frame = scene.add_frame("/robot", show_axes=False)
-    drawn = ViserUrdf(SimpleNamespace(scene=scene), meshes.urdf, root_node_name="/robot")  # type: ignore[arg-type]
+    platform = {str(name) for name in meshes.urdf.link_map} - carried_links
+    target = SimpleNamespace(scene=_SeeThroughPlatform(scene, platform))
+    drawn = ViserUrdf(target, meshes.urdf, root_node_name="/robot")  # type: ignore[arg-type]
     return frame, drawn

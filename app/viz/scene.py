@@ -375,7 +375,9 @@ def build_static(scene: viser.SceneApi, inp: SceneInput, k: int = 0) -> SceneHan
     platform = _add_platform(scene, system, boxes=inp.meshes is None)
     polygon, edges, labels = _add_polygon(scene, system)
     arm, links = add_skeleton(scene, system, bones=inp.meshes is None)
-    robot, robot_urdf = add_meshes(scene, inp.meshes) if inp.meshes is not None else (None, None)
+    robot, robot_urdf = (None, None)
+    if inp.meshes is not None:
+        robot, robot_urdf = add_meshes(scene, inp.meshes, set(system.tree.link_bodies))
     payloads = [
         scene.add_box(
             f"/arm/flange/payload_{j + 1}",

@@ -225,7 +225,12 @@ def test_the_scene_of_a_package_system_carries_its_meshes_posed_by_the_analysis(
     from .test_viz import decode, replay
 
     nodes = replay(decode(blob), until=1e9)
-    meshes_drawn = [n for n, v in nodes.items() if n.startswith("/robot/") and v["type"] == "GlbMessage"]
-    assert len(meshes_drawn) >= 20, sorted(meshes_drawn)
+    drawn = {n: v for n, v in nodes.items() if n.startswith("/robot/") and v["type"] != "FrameMessage"}
+    carried = {n for n, v in drawn.items() if v["type"] == "GlbMessage"}  # in their own materials
+    platform = {n for n, v in drawn.items() if v["type"] == "MeshMessage"}  # see-through
+    assert len(carried) >= 10 and len(platform) >= 10, sorted(drawn)  # TIAGo's 33 visual meshes
+    assert all(n.split("/")[-2] in inp.system.tree.link_bodies for n in carried)
+    assert not any(n.split("/")[-2] in inp.system.tree.link_bodies for n in platform)
+    assert all(0 < drawn[n]["props"]["opacity"] < 1 for n in platform)
     assert "/polygon/e6" in nodes and "/polygon/e7" not in nodes  # the 6-point polygon
     assert not any(n.startswith("/arm/link_1/bone") for n in nodes)  # meshes, not the skeleton

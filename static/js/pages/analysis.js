@@ -90,7 +90,7 @@ export async function render(root, [idText], ctx) {
     h("div", { class: "plot-head" }, h("h2", {}, "Moment-Height Stability α̂(t)"),
       h("span", { class: "muted small" }, "drag to zoom (full resolution when close), double-click to reset")),
     alphaEl, cursorBar, legendEdges(nEdges, edgeName), note,
-    h("h2", {}, "Base wrench in S₀"), wrenchEl,
+    h("h2", {}, wrenchTitle(s)), wrenchEl,
     h("div", { class: "plot-head" }, h("h2", {}, "Per edge"), h("label", {}, "show ", edgeMode)), edgesEl);
   const mainCol = h("div", { class: "main-col" }, plotsCard);
   body.append(mainCol);
@@ -449,4 +449,10 @@ async function reviewCard(a, ctx, edgeName, onReviewed) {
   card.append(h("h3", {}, "History"), history);
   await loadHistory();
   return card;
+}
+
+// The frame of the base wrench columns: S₀ (an MDH arm's base) or a URDF's base link (z up).
+export function wrenchTitle(summary) {
+  const frame = summary && summary.wrench_frame;
+  return !frame || frame === "S_0" ? "Base wrench in S₀" : `Base wrench in ${frame} (the base link, z up)`;
 }
