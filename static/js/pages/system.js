@@ -1,9 +1,13 @@
-// One system: its revisions, each shown as tables (the arm's modified DH parameters with
-// units, the mount, the support polygon drawn from above with its edges and their inertias,
-// the lower bodies), the raw JSON one click away, a diff of two revisions, a new revision.
+// One system: its revisions, each shown as tables (an MDH arm: its modified DH parameters with
+// units, the mount; a URDF tree: tree_view.js; then the support polygon drawn from above with
+// its edges and their inertias, the lower bodies), the raw JSON one click away, a diff of two
+// revisions, a new revision (a JSON document, or for admins a robot description package).
 import { api } from "../api.js";
-import { badge, edgeDirection, fmt, h, link } from "../dom.js";
+import { badge, fmt, h, link } from "../dom.js";
+import { packageForm } from "../package_form.js";
 import { revisionsView } from "../revisions.js";
+import { polygonSection } from "../support_polygon.js";
+import { isTreeSystem, treeSystemView } from "../tree_view.js";
 
 export async function render(root, [idText], ctx) {
   const id = Number(idText);
@@ -26,8 +30,9 @@ export async function render(root, [idText], ctx) {
         warn_margin_mm: extra[1].input.value === "" ? null : Number(extra[1].input.value),
       }),
     };
-    root.replaceChildren(h("div", { class: "page-head" }, h("div", {}, h("p", { class: "crumbs" }, link("/systems", "Systems"), " / ", `#${id}`), h("h1", {}, s.name))),
-      ...revisionsView(s, kind, ctx, draw));
+    root.replaceChildren(h("div", { class: "page-head" }, h("div", {}, h("p", { class: "crumbs" }, link("/systems", "Systems"), " / ", `#${id}`), h("h1", {}, s.name)),
+      isTreeSystem(s.latest.document) ? h("span", { class: "muted" }, "URDF kinematic tree") : ""),
+    ...revisionsView(s, kind, ctx, draw), ...(ctx.user.role === "admin" ? [packageRevisionForm(s, draw)] : []));
   };
   await draw();
 }
@@ -36,14 +41,30 @@ const num = (x, d = 4) => h("td", { class: "num" }, fmt(x, d));
 const table = (cls, head, rows) => h("div", { class: "table-wrap" }, h("table", { class: `list ${cls}` },
   h("thead", {}, h("tr", {}, head.map((t) => h("th", { scope: "col" }, t)))), h("tbody", {}, rows)));
 
+// A new revision from a robot description package, its options those of the latest revision.
+function packageRevisionForm(s, draw) {
+  const src = s.latest.document.source || {};
+  return packageForm({
+    path: `/systems/${s.id}/revisions/package`, title: "New revision from a robot description package", submit: "Import as a new revision",
+    intro: "The package's URDF becomes the next revision (and its inertials a parameter set of this system); existing analyses keep the revision they used.",
+    prefill: { contacts: src.contacts || s.latest.document.platform?.contacts, urdf: src.urdf, base_link: src.base_link, hold: src.hold,
+      warn_alpha_hat: s.latest.warn_alpha_hat, warn_margin_mm: s.latest.warn_margin_mm },
+    doneText: (x) => `Revision ${x.latest.revision} imported`,
+    onDone: () => draw(),
+  });
+}
+
+const flagText = (rev) => [rev.warn_alpha_hat != null ? `min α̂ ${rev.warn_alpha_hat}` : "", rev.warn_margin_mm != null ? `margin ${rev.warn_margin_mm} mm` : ""].filter(Boolean).join(" or ") || "only when unstable";
+
 function systemView(rev) {
+  if (isTreeSystem(rev.document)) return treeSystemView(rev, flagText(rev));
   const doc = rev.document || {};
   const arm = doc.arm || {}, platform = doc.platform || {}, mount = doc.mount || {};
   const names = arm.joint_names || [];
   const dh = arm.dh || [];
   const parts = [h("dl", { class: "kv" },
     h("dt", {}, "gravity"), h("dd", {}, `${fmt(doc.gravity ?? 9.81, 4)} m/s²`),
-    h("dt", {}, "flag below"), h("dd", {}, [rev.warn_alpha_hat != null ? `min α̂ ${rev.warn_alpha_hat}` : "", rev.warn_margin_mm != null ? `margin ${rev.warn_margin_mm} mm` : ""].filter(Boolean).join(" or ") || "only when unstable"))];
+    h("dt", {}, "flag below"), h("dd", {}, flagText(rev)))];
   parts.push(h("h4", {}, "Arm: modified DH (Khalil–Kleinfinger), T = RotX(α) TransX(d) RotZ(q + θ offset) TransZ(r)"),
     dh.length ? table("mdh", ["joint", "name", "α (rad)", "d (m)", "θ offset (rad)", "r (m)"],
       [...dh.map((row, i) => h("tr", {}, h("td", {}, String(i + 1)), h("td", {}, names[i] || "–"), ...row.map((x) => num(x)))),
@@ -54,20 +75,7 @@ function systemView(rev) {
       table("mount", ["", "x₀", "y₀", "z₀", "p_b_0 (m)"], ["x_b", "y_b", "z_b"].map((axis, i) =>
         h("tr", {}, h("th", { scope: "row" }, axis), ...(mount.R_b_0?.[i] || [null, null, null]).map((x) => num(x)), num(mount.p_b_0?.[i])))));
   }
-  const poly = platform.support_polygon || [];
-  if (poly.length >= 3) {
-    const inertia = platform.edge_inertia || [];
-    const edgeRows = poly.map((a, i) => {
-      const b = poly[(i + 1) % poly.length];
-      return h("tr", { "data-edge": i + 1 }, h("td", {}, `e${i + 1}`), h("td", {}, `p${i + 1} → p${(i + 1) % poly.length + 1}`), h("td", {}, edgeDirection(poly, i + 1)),
-        num(Math.hypot(b[0] - a[0], b[1] - a[1]), 3), num(inertia[i], 5));
-    });
-    parts.push(h("h4", {}, "Support polygon (S_b, seen from above; edge i runs from point i to point i + 1)"),
-      h("div", { class: "polygon-block" }, polygonSvg(poly, inertia),
-        h("div", { class: "polygon-tables" },
-          table("edges", ["edge", "points", "side", "length (m)", "edge inertia (kg·m²)"], edgeRows),
-          table("points", ["point", "x (m)", "y (m)", "z (m)"], poly.map((p, i) => h("tr", {}, h("td", {}, `p${i + 1}`), ...p.map((x) => num(x))))))));
-  }
+  parts.push(...polygonSection(platform));
   const bodies = platform.bodies || [];
   if (bodies.length) {
     parts.push(h("h4", {}, "Lower bodies"), table("bodies", ["body", "mass (kg)", "COM x (m)", "COM y (m)", "COM z (m)", "note"],
@@ -75,36 +83,4 @@ function systemView(rev) {
   }
   if (platform.assumptions?.length) parts.push(h("h4", {}, "Assumptions"), h("ul", {}, platform.assumptions.map((a) => h("li", {}, a))));
   return h("div", { class: "doc-tables system-tables" }, ...parts);
-}
-
-// The support polygon from above (x_b forward = up, y_b left = left), each edge labelled
-// e1…em with its inertia.
-const NS = "http://www.w3.org/2000/svg";
-function svg(tag, attrs, text) {
-  const el = document.createElementNS(NS, tag);
-  for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, v);
-  if (text !== undefined) el.textContent = text;
-  return el;
-}
-
-function polygonSvg(poly, inertia) {
-  const xs = poly.map((p) => p[0]), ys = poly.map((p) => p[1]);
-  const cx = (Math.max(...xs) + Math.min(...xs)) / 2, cy = (Math.max(...ys) + Math.min(...ys)) / 2;
-  const scale = 140 / Math.max(Math.max(...xs) - Math.min(...xs), Math.max(...ys) - Math.min(...ys));
-  const pt = (p) => [-(p[1] - cy) * scale, -(p[0] - cx) * scale];
-  const root = svg("svg", { viewBox: "-130 -125 260 250", role: "img", class: "support-polygon",
-    "aria-label": `support polygon with ${poly.length} edges, seen from above, front up` });
-  root.append(svg("polygon", { points: poly.map((p) => pt(p).join(",")).join(" "), class: "area" }));
-  root.append(svg("text", { x: 0, y: -112, "text-anchor": "middle", class: "axis-label" }, "front (x_b) ↑"));
-  poly.forEach((p, i) => {
-    const [a, b] = [pt(p), pt(poly[(i + 1) % poly.length])];
-    root.append(svg("line", { x1: a[0], y1: a[1], x2: b[0], y2: b[1], class: "edge", "data-edge": i + 1 }));
-    const mid = [(a[0] + b[0]) / 2, (a[1] + b[1]) / 2];
-    const len = Math.hypot(mid[0], mid[1]) || 1;
-    const [lx, ly] = [mid[0] + (mid[0] / len) * 20, mid[1] + (mid[1] / len) * 16];
-    root.append(svg("text", { x: lx, y: ly, "text-anchor": "middle", class: "edge-label" }, `e${i + 1}`),
-      svg("text", { x: lx, y: ly + 10, "text-anchor": "middle", class: "edge-inertia" }, inertia[i] !== undefined ? `${fmt(inertia[i], 5)} kg·m²` : ""));
-    root.append(svg("circle", { cx: a[0], cy: a[1], r: 2.5, class: "vertex" }));
-  });
-  return h("figure", { class: "polygon-figure" }, root, h("figcaption", { class: "muted small" }, "edge inertia: the lower subsystem's about that edge"));
 }
