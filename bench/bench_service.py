@@ -33,6 +33,8 @@ import numpy as np
 from service_process import running_service
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
 def trajectory_csv(samples: int, seed: int, positions_only: bool = False) -> bytes:
     """A 1 kHz CSV with t, q, q̇, q̈ at 9 digits (2.15 MiB for 10^4 samples), or t, q only
     (the engine derives q̇, q̈; 0.7 MiB)."""

@@ -146,39 +146,29 @@ _POSE_0 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 
 
 @numba.njit(inline="always", cache=True)
-def _joint(kind, Rp, pp, u, qj):  # pragma: no cover
-    """Joint i of the tree (:mod:`core.model.tree`) at joint value qj (rad or m) as the flat
-    12-tuple ``(A row-major, p)``: revolute ``A = R_pl Rot(u, qj)``, ``p = p_pl``; prismatic
-    ``A = R_pl``, ``p = p_pl + qj R_pl u``.  Rp (9,) R_pl row-major, pp (3,) m, u (3,) unit."""
+def _joint(kind, Rp, pp, qj):  # pragma: no cover
+    """Joint i of the tree at joint value qj (rad or m), in the kernels' frames (axis z,
+    :attr:`core.model.tree.KinematicTree.align`), as the flat 12-tuple ``(A row-major, p)``:
+    revolute ``A = R_pl RotZ(qj)``, ``p = p_pl``; prismatic ``A = R_pl``, ``p = p_pl + qj
+    R_pl z``.  Rp (9,) R_pl row-major, pp (3,) m."""
     if kind == 0:
         s, c = sincos(qj)
-        C = 1.0 - c
-        ux, uy, uz = u[0], u[1], u[2]
-        Rj = (
-            c + ux * ux * C, ux * uy * C - uz * s, ux * uz * C + uy * s,
-            uy * ux * C + uz * s, c + uy * uy * C, uy * uz * C - ux * s,
-            uz * ux * C - uy * s, uz * uy * C + ux * s, c + uz * uz * C,
-        )  # fmt: skip
-        c0, c1, c2 = (Rj[0], Rj[3], Rj[6]), (Rj[1], Rj[4], Rj[7]), (Rj[2], Rj[5], Rj[8])
-        r0, r1, r2 = (Rp[0], Rp[1], Rp[2]), (Rp[3], Rp[4], Rp[5]), (Rp[6], Rp[7], Rp[8])
         return (
-            _dot(r0, c0), _dot(r0, c1), _dot(r0, c2),
-            _dot(r1, c0), _dot(r1, c1), _dot(r1, c2),
-            _dot(r2, c0), _dot(r2, c1), _dot(r2, c2),
+            c * Rp[0] + s * Rp[1], c * Rp[1] - s * Rp[0], Rp[2],
+            c * Rp[3] + s * Rp[4], c * Rp[4] - s * Rp[3], Rp[5],
+            c * Rp[6] + s * Rp[7], c * Rp[7] - s * Rp[6], Rp[8],
             pp[0], pp[1], pp[2],
         )  # fmt: skip
-    w = (Rp[0] * u[0] + Rp[1] * u[1] + Rp[2] * u[2], Rp[3] * u[0] + Rp[4] * u[1] + Rp[5] * u[2],
-         Rp[6] * u[0] + Rp[7] * u[1] + Rp[8] * u[2])  # fmt: skip
     return (
         Rp[0], Rp[1], Rp[2], Rp[3], Rp[4], Rp[5], Rp[6], Rp[7], Rp[8],
-        pp[0] + qj * w[0], pp[1] + qj * w[1], pp[2] + qj * w[2],
+        pp[0] + qj * Rp[2], pp[1] + qj * Rp[5], pp[2] + qj * Rp[8],
     )  # fmt: skip
 
 
 @numba.njit(inline="always", cache=True)
-def _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax):  # pragma: no cover
+def _joint_at(k, i, q, kind, coord, mult, off, Rp, pp):  # pragma: no cover
     """:func:`_joint` of body i at sample k (q (N, n) the coordinates)."""
-    return _joint(kind[i], Rp[i], pp[i], ax[i], mult[i] * q[k, coord[i]] + off[i])
+    return _joint(kind[i], Rp[i], pp[i], mult[i] * q[k, coord[i]] + off[i])
 
 
 @numba.njit(inline="always", cache=True)
@@ -190,22 +180,21 @@ def _pose_step(pose, J):  # pragma: no cover
 
 
 @numba.njit(inline="always", cache=True)
-def _motion_step(motion, J, kind, u, qd, qdd):  # pragma: no cover
-    """Motion of body i from its parent's for the joint rate qd and acceleration qdd along the
-    unit axis u: ``dv_i = A^T (dv + dw x p + w x (w x p))``; revolute ``w_i = A^T w + qd u``,
-    ``dw_i = A^T dw + (A^T w) x qd u + qdd u``; prismatic ``w_i = A^T w``, ``dw_i = A^T dw``,
-    ``dv_i += 2 w_i x qd u + qdd u``."""
+def _motion_step(motion, J, kind, qd, qdd):  # pragma: no cover
+    """Motion of body i from its parent's for the joint rate qd and acceleration qdd about
+    (along) z: ``dv_i = A^T (dv + dw x p + w x (w x p))``; revolute ``w_i = A^T w + qd z``,
+    ``dw_i = A^T dw + (A^T w) x qd z + qdd z``; prismatic ``w_i = A^T w``, ``dw_i = A^T dw``,
+    ``dv_i += 2 w_i x qd z + qdd z``."""
     w, dw, dv = _part(motion, 0), _part(motion, 3), _part(motion, 6)
     p = _part(J, 9)
     acc = _mat_t_vec(J, _add(_add(dv, _cross(dw, p)), _cross(w, _cross(w, p))))
     t, b = _mat_t_vec(J, w), _mat_t_vec(J, dw)
-    e = (u[0], u[1], u[2])
     if kind == 0:
-        w_i = _add(t, _scale(qd, e))
-        dw_i = _add(_add(b, _cross(t, _scale(qd, e))), _scale(qdd, e))
-        return w_i[0], w_i[1], w_i[2], dw_i[0], dw_i[1], dw_i[2], acc[0], acc[1], acc[2]
-    dv_i = _add(_add(acc, _scale(2.0, _cross(t, _scale(qd, e)))), _scale(qdd, e))
-    return t[0], t[1], t[2], b[0], b[1], b[2], dv_i[0], dv_i[1], dv_i[2]
+        return t[0], t[1], t[2] + qd, b[0] + t[1] * qd, b[1] - t[0] * qd, b[2] + qdd, acc[0], acc[1], acc[2]
+    return (
+        t[0], t[1], t[2], b[0], b[1], b[2],
+        acc[0] + 2.0 * t[1] * qd, acc[1] - 2.0 * t[0] * qd, acc[2] + qdd,
+    )  # fmt: skip
 
 
 @numba.njit(inline="always", cache=True)
@@ -253,10 +242,11 @@ def _link_wrench(P, i, motion):  # pragma: no cover
 
 @numba.njit(parallel=True, cache=True, nogil=True)
 def wrench_kernel(
-    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, ax, keep, P, w0, dw0, dv0, out
+    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, P, w0, dw0, dv0, out
 ):  # pragma: no cover
     """q, qd, qdd (N, n) coordinates (rad or m, per s, per s^2); the tree (nb bodies, as
-    :attr:`core.model.tree.KinematicTree.kernel_arrays`); P (nb, 10) standard parameters;
+    :attr:`core.model.tree.KinematicTree.kernel_arrays`); P (nb, 10) standard parameters in
+    the kernels' frames (:meth:`core.model.tree.KinematicTree.kernel_params`);
     w0, dw0, dv0 (B, 3) motion of S_0 (B = 1 or N; dv0 with -g); out (N, 6):
     f_base_0 = sum_i X_0_i w_i."""
     N = q.shape[0]
@@ -270,11 +260,9 @@ def wrench_kernel(
             f = mu = (0.0, 0.0, 0.0)
             for i in range(nb):
                 motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
-                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax)
+                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp)
                 m_i = mult[i]
-                motion = _motion_step(
-                    motion, J, kind[i], ax[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]]
-                )
+                motion = _motion_step(motion, J, kind[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]])
                 pose = _pose_step(pose, J)
                 if keep[i]:
                     _keep(st, i, motion, pose)
@@ -349,6 +337,21 @@ def _regressor_rows(a, col, pose, motion, HT):  # pragma: no cover
 
 
 @numba.njit(inline="always", cache=True)
+def _to_body_frame(a, col, TT):  # pragma: no cover
+    """a[col:col + 10, e] <- TT a[col:col + 10, e] for every edge e: a body's regressor
+    entries for its parameters in the kernels' frame B' become those for the parameters in
+    its own frame B (TT = T^T, :attr:`core.model.tree.KinematicTree.std_to_kernel`)."""
+    for e in range(a.shape[1]):
+        x = (a[col, e], a[col + 1, e], a[col + 2, e], a[col + 3, e], a[col + 4, e], a[col + 5, e],
+             a[col + 6, e], a[col + 7, e], a[col + 8, e], a[col + 9, e])  # fmt: skip
+        for r in range(10):
+            v = 0.0
+            for c in range(10):
+                v += TT[r, c] * x[c]
+            a[col + r, e] = v
+
+
+@numba.njit(inline="always", cache=True)
 def _gram_variances(z, o, m, Lam, gram, out, k):  # pragma: no cover
     """Var M_e = Lam_e^T (Z Z^T) Lam_e for the sample whose m projected rows start at z[o];
     gram (m, m) a buffer."""
@@ -369,13 +372,15 @@ def _gram_variances(z, o, m, Lam, gram, out, k):  # pragma: no cover
 
 @numba.njit(parallel=True, cache=True, nogil=True, fastmath=True)
 def variance_kernel(
-    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, ax, keep, w0, dw0, dv0, HT, Lam, columns, scale, KT,
-    needed, out,
+    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, w0, dw0, dv0, HT, Lam, columns, scale, KT,
+    needed, aligned, TT, out,
 ):  # fmt: skip  # pragma: no cover
     """Inputs as :func:`wrench_kernel` (without P) and HT (6, rho) the basis B^T of the edge rows'
     space, Lam (m, rho) with H = Lam B; columns, scale (q,) the coordinates; KT (r, q') the
     padded factor (:class:`core.stability.edge_variance.CovarianceFactor`); needed (nb,) uint8
-    bodies with a coordinate; out (N, m) Var M_e, (N m)^2."""
+    bodies with a coordinate; aligned (nb,) uint8, TT (nb, 10, 10) the kernels' frames' map to
+    the bodies' own (coordinates are of parameters in the bodies' frames); out (N, m) Var M_e,
+    (N m)^2."""
     N = q.shape[0]
     n = parent.shape[0]
     n_used = 0  # bodies after the last needed one (topological order) change no earlier body
@@ -399,16 +404,16 @@ def variance_kernel(
             motion, pose = motion0, _POSE_0
             for i in range(n_used):
                 motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
-                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax)
+                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp)
                 m_i = mult[i]
-                motion = _motion_step(
-                    motion, J, kind[i], ax[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]]
-                )
+                motion = _motion_step(motion, J, kind[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]])
                 pose = _pose_step(pose, J)
                 if keep[i]:
                     _keep(st, i, motion, pose)
                 if needed[i]:
                     _regressor_rows(a, 10 * i, pose, motion, HT)
+                    if aligned[i]:
+                        _to_body_frame(a, 10 * i, TT[i])
             h = (k - c * CHUNK) % PAIR  # this sample's rows in g: h m .. h m + m
             for e in range(m):
                 for s in range(nq):
@@ -425,7 +430,7 @@ def variance_kernel(
 # --- centre of mass --------------------------------------------------------------------------------
 @numba.njit(parallel=True, cache=True, nogil=True)
 def com_kernel(
-    q, parent, kind, coord, mult, off, Rp, pp, ax, keep, tool, ms, mass, R_t_e, p_t_e, pay_first_e, pay_mass,
+    q, parent, kind, coord, mult, off, Rp, pp, keep, tool, ms, mass, R_t_e, p_t_e, pay_first_e, pay_mass,
     low_first_b, low_mass, R_b_0, p_b_0, com,
 ):  # fmt: skip  # pragma: no cover
     """Centre of mass of the whole system in S_b, com (N, 3) m.  q (N, n) coordinates; the tree
@@ -448,7 +453,7 @@ def com_kernel(
             motion, pose, pose_e, s = still, _POSE_0, _POSE_0, (0.0, 0.0, 0.0)
             for i in range(n):  # first moment of mass of the bodies in S_0
                 motion, pose = _from_parent(st, parent, i, motion, pose, still)
-                pose = _pose_step(pose, _joint_at(k, i, q, kind, coord, mult, off, Rp, pp, ax))
+                pose = _pose_step(pose, _joint_at(k, i, q, kind, coord, mult, off, Rp, pp))
                 if keep[i]:
                     _keep(st, i, motion, pose)
                 if i == tool:

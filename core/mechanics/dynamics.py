@@ -98,6 +98,7 @@ def base_wrench(
     P = np.ascontiguousarray(p_std, dtype=np.float64)
     if P.shape != (nb, 10):
         raise ValueError(f"expected `p_std` of shape ({nb}, 10), got {P.shape}")
+    P = system.tree.kernel_params(P)
     out = np.empty((joints[0].shape[0], 6))
     wrench_kernel(*joints, P, *base_rows, out)
     return out

@@ -241,7 +241,6 @@ def held_mass(payloads: Sequence[Payload], t: np.ndarray) -> np.ndarray:
     return m
 
 
-
 def payload_std(
     system: RobotSystem, mass: float, com_e: np.ndarray, inertia_e: np.ndarray | None = None
 ) -> np.ndarray:

@@ -129,6 +129,44 @@ def axis_rotation(u: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return c * np.eye(3) + s * K + (1.0 - c) * np.outer(u, u)
 
 
+def _z_to(u: np.ndarray) -> np.ndarray:
+    """A rotation R (3, 3) with R z = u (unit): the identity for z, exact for +-x, +-y, -z."""
+    u = np.asarray(u, dtype=float)
+    for k, R in _EXACT:
+        if np.array_equal(u, k):
+            return R.copy()
+    c = float(u[2])
+    v = np.array([-u[1], u[0], 0.0])  # z x u
+    if np.linalg.norm(v) < 1e-15:  # u = -z up to rounding
+        return np.diag([1.0, -1.0, -1.0])
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+_EXACT = [
+    ((0.0, 0.0, 1.0), np.eye(3)),
+    ((0.0, 0.0, -1.0), np.diag([1.0, -1.0, -1.0])),
+    ((1.0, 0.0, 0.0), np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])),
+    ((-1.0, 0.0, 0.0), np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])),
+    ((0.0, 1.0, 0.0), np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])),
+    ((0.0, -1.0, 0.0), np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])),
+]
+_J_INDEX = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def _std_rotation(Q: np.ndarray) -> np.ndarray:
+    """(10, 10) map of standard parameters under a change of axes v' = Q v: J' = Q J Q^T."""
+    T = np.zeros((10, 10))
+    for c, (a, b) in enumerate(_J_INDEX):
+        E = np.zeros((3, 3))
+        E[a, b] = E[b, a] = 1.0
+        Jp = Q @ E @ Q.T
+        T[:6, c] = [Jp[r, s] for r, s in _J_INDEX]
+    T[6:9, 6:9] = Q
+    T[9, 9] = 1.0
+    return T
+
+
 def _readonly(a: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     out: np.ndarray = np.ascontiguousarray(a, dtype=dtype)
     out.setflags(write=False)
@@ -190,26 +228,67 @@ class KinematicTree:
         )
 
     @cached_property
+    def align(self) -> np.ndarray:
+        """(nb, 3, 3) R_a per body with ``R_a z = axis``: the compiled kernels walk the frames
+        ``B' = B R_a``, whose joint axis is z (a joint is then ``R_pl' RotZ(q)``, as cheap as
+        an MDH joint).  Exact (entries 0, +-1) for an axis along a frame axis; identity for z."""
+        return np.stack([_z_to(u) for u in self.axis]) if self.n_bodies else np.zeros((0, 3, 3))
+
+    @cached_property
+    def aligned(self) -> np.ndarray:
+        """(nb,) uint8: 1 where the kernels' frame B' differs from the body frame B."""
+        return _readonly(np.array([not np.array_equal(R, np.eye(3)) for R in self.align]), np.uint8)
+
+    @cached_property
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
-        """The compiled recursion's description of the tree (:mod:`core.kernels`):
-        ``(parent, kind, coordinate, multiplier, offset, R_pl (nb, 9), p_pl, axis, keep)``,
-        ``keep[i]`` = 1 where a body's state must be kept for a child that is not the next body."""
+        """The compiled recursion's description of the tree (:mod:`core.kernels`), in the
+        aligned frames B' (:attr:`align`): ``(parent, kind, coordinate, multiplier, offset,
+        R_pl' (nb, 9), p_pl' (nb, 3), keep)`` with ``R_pl' = R_a(parent)^T R_pl R_a``,
+        ``p_pl' = R_a(parent)^T p_pl``; ``keep[i]`` = 1 where a body's state must be kept for
+        a child that is not the next body."""
         nb = self.n_bodies
         keep = np.zeros(nb, dtype=np.int64)
+        R = np.empty((nb, 3, 3))
+        p = np.empty((nb, 3))
         for j in range(nb):
-            if self.parent[j] >= 0 and self.parent[j] != j - 1:
-                keep[self.parent[j]] = 1
+            k = self.parent[j]
+            Ra_parent = np.eye(3) if k < 0 else self.align[k]
+            R[j] = Ra_parent.T @ self.R_pl[j] @ self.align[j]
+            p[j] = Ra_parent.T @ self.p_pl[j]
+            if k >= 0 and k != j - 1:
+                keep[k] = 1
         return (
             _readonly(self.parent, np.int64),
             _readonly(self.kind, np.int64),
             _readonly(self.coordinate, np.int64),
             _readonly(self.multiplier),
             _readonly(self.offset),
-            _readonly(self.R_pl.reshape(nb, 9)),
-            _readonly(self.p_pl),
-            _readonly(self.axis),
+            _readonly(R.reshape(nb, 9)),
+            _readonly(p),
             _readonly(keep, np.int64),
         )
+
+    @cached_property
+    def kernel_tool(self) -> tuple[np.ndarray, np.ndarray]:
+        """The payload site S_e in the tool body's aligned frame: (R (3, 3), p (3,) m)."""
+        Ra = self.align[self.tool_body]
+        return _readonly(Ra.T @ self.R_tool), _readonly(Ra.T @ self.p_tool)
+
+    @cached_property
+    def std_to_kernel(self) -> np.ndarray:
+        """(nb, 10, 10) T_i with ``p' = T_i p``: body i's standard parameters (J about the
+        origin, ms, m) in B' from those in B (``J' = R_a^T J R_a``, ``ms' = R_a^T ms``)."""
+        out = np.empty((self.n_bodies, 10, 10))
+        for i, Ra in enumerate(self.align):
+            out[i] = _std_rotation(Ra.T)
+        return out
+
+    def kernel_params(self, p_std: np.ndarray) -> np.ndarray:
+        """(nb, 10) standard parameters per body in the kernels' frames B'."""
+        P = np.ascontiguousarray(p_std, dtype=np.float64)
+        if not self.aligned.any():
+            return P
+        return np.ascontiguousarray(np.einsum("irc,ic->ir", self.std_to_kernel, P))
 
     def joint_values(self, q: np.ndarray) -> np.ndarray:
         """Per-body joint values (N, nb) for coordinates q (N, n)."""

@@ -178,11 +178,16 @@ def _csv_columns(
         for j, joint in enumerate(joint_names)
         for quantity, suffix in (("q", ""), ("qd", "_d"), ("qdd", "_dd"))
     }
-    named = f" or by joint name ({joint_names[0]}, {joint_names[0]}_d, {joint_names[0]}_dd)" if joint_names else ""
+    named = (
+        f" or by joint name ({joint_names[0]}, {joint_names[0]}_d, {joint_names[0]}_dd)"
+        if joint_names
+        else ""
+    )
     accepted = (
         f"accepted: t, q1..q{n_joints}, qd1..qd{n_joints}, qdd1..qdd{n_joints}{named} (s; rad or m for "
-        "a prismatic joint, per s, per s^2, or degrees with a _deg suffix on q1..); the platform path as x,y,phi (m, rad) or "
-        "v,omega (m/s, rad/s) or theta_l,theta_r (wheel angles, rad); a held payload as "
+        "a prismatic joint, per s, per s^2, or degrees with a _deg suffix on q1..); the platform "
+        "path as x,y,phi (m, rad) or v,omega (m/s, rad/s) or theta_l,theta_r (wheel angles, rad); "
+        "a held payload as "
         f"{PAYLOAD_MASS} (kg, 0: none), {','.join(PAYLOAD_COM)} (its COM in the flange frame, m) "
         f"and optionally {','.join(PAYLOAD_INERTIA)} (kg m^2 about the COM)"
     )

@@ -90,9 +90,7 @@ def _read_json(
     assert q is not None
     platform = None
     if top.get("multi_dof_joint_trajectory") is not None:
-        platform = platform_from_multidof(
-            top["multi_dof_joint_trajectory"], t, source, platform_joint
-        )
+        platform = platform_from_multidof(top["multi_dof_joint_trajectory"], t, source, platform_joint)
     payloads = payloads_from_json(top["payloads"], source) if "payloads" in top else ()
     return _Samples(t, q, qd, qdd, joint_names, source, locate, platform, payloads)
 

@@ -242,4 +242,6 @@ def _float_array(value: Any, name: str, ndim: int, source: str) -> np.ndarray:
         shape = "(N,)" if ndim == 1 else "(N, n)"
         raise InputError(f"{name} has shape {arr.shape}, expected {shape}", source=source, field=name)
     return arr
+
+
 _NOT_UTF8 = re.compile("[\udc80-\udcff]")  # bytes that failed to decode (surrogateescape)

@@ -117,7 +117,6 @@ def write_summary(path: str | os.PathLike[str], summary: dict[str, Any]) -> None
     os.replace(tmp, path)
 
 
-
 def write_trajectory(path: str | os.PathLike[str], traj: Trajectory) -> None:
     """Write a trajectory as CSV ``t, q1..qn, qd1..qdn, qdd1..qddn`` (s, rad, rad/s, rad/s^2)
     or Parquet (``.parquet``) with the same columns, plus the platform path's columns and the

@@ -182,7 +182,8 @@ def parameters_from_dict(
         if not isinstance(links, list) or len(links) != n:
             got = len(links) if isinstance(links, list) else type(links).__name__
             raise InputError(
-                f"expected {n} links (one row per moving body of {system.name}, in `tipover system show` order), got {got}",
+                f"expected {n} links (one row per moving body of {system.name}, in `tipover system show` "
+                f"order), got {got}",
                 source=source,
                 field="links",
             )

@@ -224,16 +224,18 @@ def criteria_timeline(
         np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64),
     )  # fmt: skip
     c = np.ascontiguousarray
+    P = tree.kernel_params(params.p_std)
+    R_t_e, p_t_e = tree.kernel_tool
     com_kernel(
-        c(traj.q, dtype=np.float64), *tree.kernel_arrays, tree.tool_body, c(params.p_std[:, 6:9]),
-        c(params.p_std[:, 9]), c(tree.R_tool), c(tree.p_tool), pay_first, pay_mass,
+        c(traj.q, dtype=np.float64), *tree.kernel_arrays, tree.tool_body, c(P[:, 6:9]), c(P[:, 9]),
+        c(R_t_e), c(p_t_e), pay_first, pay_mass,
         system.body_mass @ system.body_com_b if len(system.body_mass) else np.zeros(3), system.lower_mass,
         c(system.R_b_0), c(system.p_b_0, dtype=np.float64), out.com_b,
     )  # fmt: skip
     criteria_kernel(
         out.com_b, c(f, dtype=np.float64), c(wrench_transform(system.R_b_0, system.p_b_0)), c(F_low),
-        c(N_low), c(system.polygon_b), c(system.edge_unit_b), out.zmp_b, out.zmp_distance, out.fa_theta, out.fa_beta_i,
-        out.zmp_edge, out.zmp_margin, out.fa_edge, out.fa_beta,
+        c(N_low), c(system.polygon_b), c(system.edge_unit_b), out.zmp_b, out.zmp_distance, out.fa_theta,
+        out.fa_beta_i, out.zmp_edge, out.zmp_margin, out.fa_edge, out.fa_beta,
     )  # fmt: skip
     np.add(out.zmp_edge, 1, out=out.zmp_edge)  # 1-based edges
     np.add(out.fa_edge, 1, out=out.fa_edge)

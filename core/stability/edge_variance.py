@@ -131,8 +131,10 @@ def edge_moment_variance(
     needed = np.zeros(n, np.uint8)
     needed[factor.columns // 10] = 1
     out = np.empty((N, H.shape[0]))
+    tree = system.tree
+    TT = np.ascontiguousarray(tree.std_to_kernel.transpose(0, 2, 1))
     variance_kernel(
         *joints, *base_rows, np.ascontiguousarray(B.T), Lam, factor.columns, factor.scale, factor.KT_padded(),
-        needed, out,
+        needed, tree.aligned, TT, out,
     )  # fmt: skip
     return out

@@ -62,8 +62,12 @@ def head_only(
 ) -> str:
     """Send a request head declaring a ``HUGE`` JSON body and no body byte; the status line
     answered within ``wait_s`` (empty when none)."""
-    lines = [f"{method} {path} HTTP/1.1", f"Host: {host}:{port}", "Content-Type: application/json",
-             f"Content-Length: {HUGE}"] + [f"{k}: {v}" for k, v in headers.items()]
+    lines = [
+        f"{method} {path} HTTP/1.1",
+        f"Host: {host}:{port}",
+        "Content-Type: application/json",
+        f"Content-Length: {HUGE}",
+    ] + [f"{k}: {v}" for k, v in headers.items()]
     with socket.create_connection((host, port), timeout=wait_s) as s:
         s.sendall(("\r\n".join(lines) + "\r\n\r\n").encode())
         try:

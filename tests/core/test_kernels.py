@@ -12,7 +12,6 @@ import pkgutil
 from pathlib import Path
 
 import numba.core.dispatcher
-
 import pytest
 
 import tipover.core

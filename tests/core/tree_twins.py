@@ -68,17 +68,25 @@ def pinocchio_tree_twin(system: RobotSystem, p_std: np.ndarray):  # type: ignore
     for i in range(tree.n_bodies):
         parent = root if tree.parent[i] < 0 else ids[tree.parent[i]]
         x, y, z = tree.axis[i]
-        joint = pin.JointModelRevoluteUnaligned(x, y, z) if tree.kind[i] == REVOLUTE else pin.JointModelPrismaticUnaligned(x, y, z)
+        joint = (
+            pin.JointModelRevoluteUnaligned(x, y, z)
+            if tree.kind[i] == REVOLUTE
+            else pin.JointModelPrismaticUnaligned(x, y, z)
+        )
         jid = model.addJoint(parent, joint, pin.SE3(tree.R_pl[i], tree.p_pl[i]), tree.joint_names[i])
         Jxx, Jxy, Jxz, Jyy, Jyz, Jzz, sx, sy, sz, m = p_std[i]
         c = np.array([sx, sy, sz]) / m
         J_O = np.array([[Jxx, Jxy, Jxz], [Jxy, Jyy, Jyz], [Jxz, Jyz, Jzz]])
-        model.appendBodyToJoint(jid, pin.Inertia(m, c, J_O - m * (c @ c * np.eye(3) - np.outer(c, c))), pin.SE3.Identity())
+        model.appendBodyToJoint(
+            jid, pin.Inertia(m, c, J_O - m * (c @ c * np.eye(3) - np.outer(c, c))), pin.SE3.Identity()
+        )
         ids.append(jid)
     return model, model.createData()
 
 
-def twin_state(system: RobotSystem, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, base: tuple | None = None):  # type: ignore[no-untyped-def]
+def twin_state(
+    system: RobotSystem, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, base: tuple | None = None
+):  # type: ignore[no-untyped-def]
     """Pinocchio's (q, v, a) for one sample of our coordinates q, qd, qdd (n,), the root at
     the identity pose; ``base`` = (omega_0, domega_0, a_0) in S_0 (a_0 the classical
     acceleration of the S_0 origin; its velocity is taken 0, which changes no wrench)."""
