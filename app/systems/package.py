@@ -188,9 +188,19 @@ def import_package(data: bytes, options: ImportOptions) -> dict[str, Any]:
                 name=options.name,
                 tool=options.tool,
             )
-        except InputError as e:
-            e.source = f"{path.relative_to(root)}"
-            raise
+        except InputError as e:  # name the URDF by its place in the package, never a server path
+            hide = (str(root.resolve()) + "/", str(root) + "/")
+            message, hint = e.message, e.hint
+            for prefix in hide:
+                message, hint = message.replace(prefix, ""), hint and hint.replace(prefix, "")
+            raise InputError(
+                message,
+                source=str(path.relative_to(root)),
+                row=e.row,
+                column=e.column,
+                field=e.field,
+                hint=hint,
+            ) from None
         source = dict(doc.get("source") or {})
         source["urdf"] = str(path.relative_to(root))
         source["package_dirs"] = [str(d.relative_to(root)) or "." for d in dirs]

@@ -100,25 +100,25 @@ def _read(urdf: UrdfSource) -> tuple[bytes, str, Path | None]:
 def _check_options(model: Urdf, base: str, contacts: Sequence[str], hold: Mapping[str, float]) -> None:
     links = ", ".join(list(model.links)[:8]) + (", ..." if len(model.links) > 8 else "")
     if base not in model.links:
-        raise model.error(f"--base-link {base!r} is not a link of the URDF", hint=f"links: {links}")
+        raise model.error(f"--base-link {base!r} is not a link of the URDF", "base_link", f"links: {links}")
     if not contacts:
         raise model.error(
-            "no contact links given", hint="--contacts LINK[,LINK...]: the links the robot stands on"
+            "no contact links given", "contacts", "--contacts LINK[,LINK...]: the links the robot stands on"
         )
     for c in contacts:
         if c not in model.links:
-            raise model.error(f"contact link {c!r} is not a link of the URDF", hint=f"links: {links}")
+            raise model.error(f"contact link {c!r} is not a link of the URDF", "contacts", f"links: {links}")
     for j, v in hold.items():
         if j not in model.joints:
             raise model.error(
-                f"--hold names joint {j!r}, which the URDF does not define", hint="give a joint's name"
+                f"--hold names joint {j!r}, which the URDF does not define", "hold", "give a joint's name"
             )
         if model.joints[j].type not in MOVABLE:
             raise model.error(
                 f"--hold {j}: the joint is {model.joints[j].type}, not movable", _jw(j, "@type")
             )
         if not math.isfinite(v):
-            raise model.error(f"--hold {j}={v}: the value must be finite")
+            raise model.error(f"--hold {j}={v}: the value must be finite", "hold")
     for j in model.ancestors(base):
         kind = model.joints[j].type
         if kind != "fixed":
@@ -414,7 +414,7 @@ def _tool(
     longest chain (the first such in body order)."""
     if tool is not None:
         if tool not in model.links:
-            raise model.error(f"--tool {tool!r} is not a link of the URDF")
+            raise model.error(f"--tool {tool!r} is not a link of the URDF", "tool")
         if place[tool][0] == -1:
             raise model.error(
                 f"--tool {tool!r} is on the platform, not on a moving body", f"link[@name='{tool}']"

@@ -161,6 +161,25 @@ def test_hostile_or_broken_packages_are_refused_and_nothing_is_stored(service, p
     assert _counts(service) == before
 
 
+def test_an_option_error_names_its_form_field_and_no_server_path(service, tiago_package):  # type: ignore[no-untyped-def]
+    r = _post(service, tiago_package, contacts="wheel_right_link,nope")
+    assert r.status_code == 422
+    assert [e["field"] for e in r.json()["errors"]] == ["contacts"] and "'nope'" in r.json()["detail"]
+    arm = (
+        b'<link name="arm"><inertial><mass value="2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
+        b'</inertial></link><joint name="j1" type="revolute"><parent link="base"/><child link="arm"/>'
+        b'<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    )
+    wheel = (
+        b'<link name="w"><collision><geometry><mesh filename="m/w.stl"/></geometry></collision></link>'
+        b'<joint name="jw" type="fixed"><parent link="base"/><child link="w"/></joint>'
+    )
+    missing = _tar({"r.urdf": URDF.replace(b"</robot>", arm + wheel + b"</robot>")})
+    r = _post(service, missing, urdf="", contacts="w")
+    assert r.status_code == 422 and "w.stl" in r.text, r.text
+    assert "/tmp" not in r.text and "tipover-package" not in r.text, r.text
+
+
 def test_a_package_that_unpacks_too_large_stops_at_the_limit(service, monkeypatch):  # type: ignore[no-untyped-def]
     from tipover.app.systems import package
 
