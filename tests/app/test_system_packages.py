@@ -164,10 +164,12 @@ def test_hostile_or_broken_packages_are_refused_and_nothing_is_stored(service, p
 def test_an_option_error_names_its_form_field_and_no_server_path(service, tiago_package):  # type: ignore[no-untyped-def]
     r = _post(service, tiago_package, contacts="wheel_right_link,nope")
     assert r.status_code == 422
-    assert [e["field"] for e in r.json()["errors"]] == ["contacts"] and "'nope'" in r.json()["detail"]
+    errors = r.json()["errors"]
+    assert [e["field"] for e in errors] == ["contacts"] and "'nope'" in r.json()["detail"]
     arm = (
-        b'<link name="arm"><inertial><mass value="2"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/>'
-        b'</inertial></link><joint name="j1" type="revolute"><parent link="base"/><child link="arm"/>'
+        b'<link name="arm"><inertial><mass value="2"/>'
+        b'<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
+        b'<joint name="j1" type="revolute"><parent link="base"/><child link="arm"/>'
         b'<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
     )
     wheel = (
@@ -253,3 +255,37 @@ def test_the_scene_of_a_package_system_carries_its_meshes_posed_by_the_analysis(
     assert all(0 < drawn[n]["props"]["opacity"] < 1 for n in platform)
     assert "/polygon/e6" in nodes and "/polygon/e7" not in nodes  # the 6-point polygon
     assert not any(n.startswith("/arm/link_1/bone") for n in nodes)  # meshes, not the skeleton
+
+
+def _form_fields(extra: list[str]) -> dict[str, str]:
+    """``tipover system from-urdf`` options as the package form's fields."""
+    from tests.core.test_urdf_import_errors import CONTACTS
+
+    fields = {"urdf": "", "contacts": CONTACTS}
+    holds = []
+    for option, value in zip(extra[::2], extra[1::2], strict=True):
+        if option == "--hold":
+            holds.append(value)
+        elif option != "--package-dir":  # a package resolves package:// inside itself
+            fields[option.removeprefix("--").replace("-", "_")] = value
+    if holds:
+        fields["hold"] = ",".join(holds)
+    return fields
+
+
+def _malformed() -> list:  # type: ignore[type-arg]
+    from tests.core.test_urdf_import_errors import MALFORMED
+
+    return [pytest.param(text, extra, needle, id=name) for name, text, extra, needle in MALFORMED]
+
+
+@pytest.mark.parametrize("db_kind", ["sqlite"], indirect=True)
+@pytest.mark.parametrize(("text", "extra", "needle"), _malformed())
+def test_every_malformed_urdf_is_a_422_naming_the_element_and_nothing_is_stored(service, text, extra, needle):  # type: ignore[no-untyped-def]
+    """The CLI's malformed-URDF cases (tests/core/test_urdf_import_errors.py) through the API."""
+    before = _counts(service)
+    package = _tar({"robot.urdf": text if isinstance(text, bytes) else text.encode()})
+    r = _post(service, package, **_form_fields(extra))
+    assert r.status_code == 422, r.text
+    assert (needle if needle != "JOINT=VALUE" else "hold.j1: expected a number") in r.text, r.text
+    assert _counts(service) == before
