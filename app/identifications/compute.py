@@ -49,7 +49,7 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
             paths[-1].write_bytes(data)
         offset = read_offset(paths[0], source=job["offset"][0])
         logs = [
-            read_log(p, system.n_joints, source=name)
+            read_log(p, system.n_joints, source=name, joint_names=system.joint_names)
             for p, (name, _) in zip(paths[1:], job["logs"], strict=True)
         ]
         res = identify(

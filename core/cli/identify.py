@@ -79,7 +79,7 @@ def identify_command(args: argparse.Namespace) -> int:
         label = Path(args.sensor).name
         sensor = sensor_from_dict(read_json(args.sensor, label, "sensor file"), label)
     offset = read_offset(args.offset)
-    logs = [read_log(p, system.n_joints) for p in args.logs]
+    logs = [read_log(p, system.n_joints, joint_names=system.joint_names) for p in args.logs]
     options = IdentifyOptions(
         model=args.model,
         physical=args.physical,

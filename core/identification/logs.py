@@ -60,18 +60,24 @@ def read_offset(path: str | Path, *, source: str | None = None) -> ForceLog:
     return log
 
 
-def read_log(path: str | Path, n_joints: int, *, source: str | None = None) -> ForceLog:
-    """Read an experiment log ``t,q1..qn,fx..mz`` for an arm of ``n_joints`` joints."""
-    return _read(path, n_joints, source)
+def read_log(
+    path: str | Path, n_joints: int, *, source: str | None = None, joint_names: tuple[str, ...] = ()
+) -> ForceLog:
+    """Read an experiment log ``t,q1..qn,fx..mz`` for an arm of ``n_joints`` joints; the joint
+    columns may instead carry the system's ``joint_names`` (a URDF's), as a trajectory's may."""
+    return _read(path, n_joints, source, joint_names)
 
 
-def _read(path: str | Path, n_joints: int, source: str | None) -> ForceLog:
+def _read(path: str | Path, n_joints: int, source: str | None, joint_names: tuple[str, ...] = ()) -> ForceLog:
     p = Path(path)
     label = source or p.name
     buffer = _map_file(p, label)
     sha = hashlib.sha256(memoryview(buffer)).hexdigest()
     header_line, offset, names = _csv_header(buffer, label)
-    expected = ["t", *(f"q{j + 1}" for j in range(n_joints)), *WRENCH_COLUMNS]
+    joints = [f"q{j + 1}" for j in range(n_joints)]
+    if len(joint_names) == n_joints and n_joints and names and joint_names[0] in names:
+        joints = list(joint_names)  # the log names its joints as the system does
+    expected = ["t", *joints, *WRENCH_COLUMNS]
     _check_header(names, expected, label, header_line)
     data, table = numbers_after_header(buffer, offset, header_line, names, label)
     cols = {name: table.column(name).to_numpy() for name in names}
@@ -100,7 +106,7 @@ def _read(path: str | Path, n_joints: int, source: str | None) -> ForceLog:
             column="t",
             hint="samples must be sorted by strictly increasing time",
         )
-    q = np.column_stack([cols[f"q{j + 1}"] for j in range(n_joints)]) if n_joints else None
+    q = np.column_stack([cols[j] for j in joints]) if n_joints else None
     f = np.column_stack([cols[c] for c in WRENCH_COLUMNS])
     return ForceLog(t, q, f, label, sha, line_of)
 

@@ -78,6 +78,25 @@ def test_offset_too_short_and_log_columns(tmp_path, files):
     assert log.q.shape == (files["synthetic"].t.size, 6) and len(log.sha256) == 64
 
 
+def test_log_joint_columns_may_carry_the_systems_joint_names(tmp_path, files):
+    """As a trajectory CSV may: the same numbers under the joint names, in another order."""
+    names = tuple(f"arm_{j}_joint" for j in range(1, 7))
+    by_number = read_log(files["log"], 6)
+    lines = Path(files["log"]).read_text().splitlines()
+    header = lines[0].split(",")
+    renamed = [names[int(h[1:]) - 1] if h.startswith("q") else h for h in header]
+    order = [0, *range(6, 0, -1), *range(7, len(header))]  # t, q6..q1, fx..mz
+    rows = [",".join(renamed[i] for i in order)]
+    rows += [",".join(line.split(",")[i] for i in order) for line in lines[1:]]
+    path = tmp_path / "named.csv"
+    path.write_text("\n".join(rows) + "\n")
+    by_name = read_log(path, 6, joint_names=names)
+    np.testing.assert_array_equal(by_name.q, by_number.q)
+    np.testing.assert_array_equal(by_name.f_raw_s, by_number.f_raw_s)
+    with pytest.raises(InputError, match="unknown column 'arm_6_joint'"):
+        read_log(path, 6)  # without the system's names they are unknown
+
+
 def test_dropped_samples_detected_masked_and_reported(files, roberta, reference, tmp_path):
     lines = files["log"].read_text().splitlines()
     drop = range(1001, 1031)  # 30 data rows (file lines 1002..1031)
