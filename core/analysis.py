@@ -214,7 +214,11 @@ def analyze(
         "derived": list(traj.derived),
         "derivative_method": traj.derivative_method,
         "assumptions": list(system.assumptions),
-        "warnings": [*params.warnings, *([norm.note] if norm.note else [])],
+        "warnings": [
+            *params.warnings,
+            *([norm.note] if norm.note else []),
+            *system.tree.limit_warnings(traj.t, traj.q),
+        ],
     }
     extra: dict[str, np.ndarray] = {}
     if pm is not None:

@@ -290,6 +290,24 @@ class KinematicTree:
             return P
         return np.ascontiguousarray(np.einsum("irc,ic->ir", self.std_to_kernel, P))
 
+    def limit_warnings(self, t: np.ndarray, q: np.ndarray, tol: float = 1e-9) -> list[str]:
+        """One sentence per coordinate that leaves its limits (a URDF's ``<limit>``): where it
+        goes furthest and for how many samples; t (N,) s, q (N, n)."""
+        out = []
+        for j, name in enumerate(self.coordinate_names):
+            lo, hi = self.limits[j]
+            outside = (q[:, j] < lo - tol) | (q[:, j] > hi + tol)
+            if not outside.any():
+                continue
+            excess = np.maximum(lo - q[:, j], q[:, j] - hi)
+            k = int(np.argmax(excess))
+            unit = "m" if self.kind[list(self.coordinate).index(j)] == PRISMATIC else "rad"
+            out.append(
+                f"q{j + 1} ({name}) leaves its limits [{lo:.6g}, {hi:.6g}] {unit} in {int(outside.sum())} "
+                f"sample(s), furthest at t = {t[k]:.6g} s ({q[k, j]:.6g} {unit})"
+            )
+        return out
+
     def joint_values(self, q: np.ndarray) -> np.ndarray:
         """Per-body joint values (N, nb) for coordinates q (N, n)."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
