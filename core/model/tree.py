@@ -114,14 +114,6 @@ def rpy_matrix(rpy: tuple[float, float, float] | np.ndarray) -> np.ndarray:
     )
 
 
-def matrix_rpy(R: np.ndarray) -> tuple[float, float, float]:
-    """Inverse of :func:`rpy_matrix` (pitch in [-pi/2, pi/2])."""
-    pitch = float(np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0])))
-    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:  # gimbal lock: put it all in roll
-        return float(np.arctan2(-R[1, 2], R[1, 1])), pitch, 0.0
-    return float(np.arctan2(R[2, 1], R[2, 2])), pitch, float(np.arctan2(R[1, 0], R[0, 0]))
-
-
 def axis_rotation(u: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotation about the unit axis u (3,) by angles (N,) rad -> (N, 3, 3) (Rodrigues)."""
     c, s = np.cos(angle)[:, None, None], np.sin(angle)[:, None, None]
@@ -220,14 +212,6 @@ class KinematicTree:
         return len(self.coordinate_names)
 
     @cached_property
-    def is_chain(self) -> bool:
-        """Each body hangs from the one before it (the first from S_0), no mimic joints."""
-        return bool(
-            np.array_equal(self.parent, np.arange(-1, self.n_bodies - 1))
-            and np.array_equal(self.coordinate, np.arange(self.n_bodies))
-        )
-
-    @cached_property
     def align(self) -> np.ndarray:
         """(nb, 3, 3) R_a per body with ``R_a z = axis``: the compiled kernels walk the frames
         ``B' = B R_a``, whose joint axis is z (a joint is then ``R_pl' RotZ(q)``, as cheap as
@@ -301,7 +285,7 @@ class KinematicTree:
                 continue
             excess = np.maximum(lo - q[:, j], q[:, j] - hi)
             k = int(np.argmax(excess))
-            unit = "m" if self.kind[list(self.coordinate).index(j)] == PRISMATIC else "rad"
+            unit = "m" if self.kind[self.joint_names.index(name)] == PRISMATIC else "rad"
             out.append(
                 f"q{j + 1} ({name}) leaves its limits [{lo:.6g}, {hi:.6g}] {unit} in {int(outside.sum())} "
                 f"sample(s), furthest at t = {t[k]:.6g} s ({q[k, j]:.6g} {unit})"
