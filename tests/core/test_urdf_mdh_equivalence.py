@@ -37,6 +37,11 @@ from .test_urdf_dynamics import (
 )
 
 
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("urdf")
+
+
 def ur5_mdh(joints: dict[str, ET.Element]) -> tuple[list[list[float]], list[float]]:
     """MDH rows [alpha, d, theta_offset, r] and flange of the UR5 from the URDF's joint origins,
     with S_0 = the URDF's base_link frame and every z_i the URDF joint axis itself (same sense),
