@@ -10,16 +10,16 @@ Python wrappers that check shapes and units stay in their modules: :func:`wrench
 ``core.stability.criteria.criteria_timeline``.
 
 The forward recursion over the tree (:mod:`core.model.tree`; an MDH chain is one) is written
-once (:func:`_joint`, :func:`_pose_step`, :func:`_motion_step`, :func:`_from_parent`) and inlined
-into the three kernels.  Bodies come parent first; a body whose parent is the body before it
-continues from the state at hand (a chain keeps nothing), others start from their parent's kept
-state (``keep``, a per-task buffer).  In the helpers a 3-vector is a tuple ``(x, y, z)``, a
-3 x 3 matrix a row-major 9-tuple, and states flat tuples (numba's parfor analysis rejects an
-inlined function that returns a tuple of tuples): a joint ``(A row-major, p)``, the body frame
-in its parent's (m); a pose ``(R_0_i row-major, o_0_i)`` (m); a motion ``(w, dw, dv)`` in the
-body frame (rad/s, rad/s^2, m/s^2).  Inlined, they compile to the scalar code written out (LLVM
-keeps the tuples in registers).  Each kernel keeps its floating-point flags: only
-:func:`variance_kernel` and :func:`_project` are ``fastmath``.
+once (:func:`_body_step`: :func:`_from_parent`, :func:`_joint`, :func:`_motion_step`,
+:func:`_pose_step`) and inlined into the three kernels. Bodies come parent first; a body whose
+parent is the body before it continues from the state at hand (a chain keeps nothing), others
+start from their parent's kept state (``keep``, a per-task buffer). In the helpers a 3-vector
+is a tuple ``(x, y, z)``, a 3 x 3 matrix a row-major 9-tuple, and states flat tuples (numba's
+parfor analysis rejects an inlined function that returns a tuple of tuples): a joint ``(A
+row-major, p)``, the body frame in its parent's (m); a pose ``(R_0_i row-major, o_0_i)`` (m); a
+motion ``(w, dw, dv)`` in the body frame (rad/s, rad/s^2, m/s^2). Inlined, they compile to the
+scalar code written out (LLVM keeps the tuples in registers). Each kernel keeps its
+floating-point flags: only :func:`variance_kernel` and :func:`_project` are ``fastmath``.
 """
 
 from __future__ import annotations
@@ -227,6 +227,23 @@ def _keep(st, i, motion, pose):  # pragma: no cover
         st[i, 9 + j] = pose[j]
 
 
+@numba.njit(inline="always", cache=True)
+def _body_step(
+    k, i, q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, st, motion, pose, motion0
+):  # pragma: no cover
+    """The state of body i at sample k, motion + pose as one flat 21-tuple, from the state at
+    hand (its parent's, or the kept one): the recursion's one step.  The tree as in
+    :func:`wrench_kernel`; st the task's kept states."""
+    motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
+    J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp)
+    m_i = mult[i]
+    motion = _motion_step(motion, J, kind[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]])
+    pose = _pose_step(pose, J)
+    if keep[i]:
+        _keep(st, i, motion, pose)
+    return motion + pose
+
+
 # --- base wrench ---------------------------------------------------------------------------------
 @numba.njit(inline="always", cache=True)
 def _link_wrench(P, i, motion):  # pragma: no cover
@@ -259,13 +276,10 @@ def wrench_kernel(
             motion, pose = motion0, _POSE_0
             f = mu = (0.0, 0.0, 0.0)
             for i in range(nb):
-                motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
-                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp)
-                m_i = mult[i]
-                motion = _motion_step(motion, J, kind[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]])
-                pose = _pose_step(pose, J)
-                if keep[i]:
-                    _keep(st, i, motion, pose)
+                state = _body_step(
+                    k, i, q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, st, motion, pose, motion0
+                )
+                motion, pose = state[:9], state[9:]
                 wrench = _link_wrench(P, i, motion)
                 g = _mat_vec(pose, _part(wrench, 0))  # to S_0: f += R F ; mu += R M + o x (R F)
                 f = _add(f, g)
@@ -403,13 +417,10 @@ def variance_kernel(
             motion0 = _vec(w0, k * stride) + _vec(dw0, k * stride) + _vec(dv0, k * stride)
             motion, pose = motion0, _POSE_0
             for i in range(n_used):
-                motion, pose = _from_parent(st, parent, i, motion, pose, motion0)
-                J = _joint_at(k, i, q, kind, coord, mult, off, Rp, pp)
-                m_i = mult[i]
-                motion = _motion_step(motion, J, kind[i], m_i * qd[k, coord[i]], m_i * qdd[k, coord[i]])
-                pose = _pose_step(pose, J)
-                if keep[i]:
-                    _keep(st, i, motion, pose)
+                state = _body_step(
+                    k, i, q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, st, motion, pose, motion0
+                )
+                motion, pose = state[:9], state[9:]
                 if needed[i]:
                     _regressor_rows(a, 10 * i, pose, motion, HT)
                     if aligned[i]:

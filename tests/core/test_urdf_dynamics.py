@@ -14,7 +14,6 @@ wrench the platform exerts on everything it carries, in the base link frame abou
 
 from __future__ import annotations
 
-import importlib.metadata
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import cache
@@ -33,25 +32,10 @@ from tipover.core.model.urdf import system_from_urdf
 from tipover.core.motion.readers import from_arrays
 from tipover.core.parameters.parameter_set import ParameterSet, load_parameters
 
+from .urdf_cases import PANDA, SHARE, TIAGO, TIAGO_CONTACTS, TIAGO_NO_HAND, UR5
+
 pin = pytest.importorskip("pinocchio")
 
-try:
-    SHARE = Path(str(importlib.metadata.distribution("example-robot-data").locate_file("cmeel.prefix/share")))
-except importlib.metadata.PackageNotFoundError:  # pragma: no cover - a dev dependency
-    pytest.skip("example-robot-data is not installed", allow_module_level=True)
-ROBOTS = SHARE / "example-robot-data" / "robots"
-TIAGO = ROBOTS / "tiago_description" / "robots" / "tiago.urdf"
-TIAGO_NO_HAND = ROBOTS / "tiago_description" / "robots" / "tiago_no_hand.urdf"
-PANDA = ROBOTS / "panda_description" / "urdf" / "panda.urdf"
-UR5 = ROBOTS / "ur_description" / "urdf" / "ur5_robot.urdf"
-TIAGO_CONTACTS = (
-    "wheel_right_link",
-    "wheel_left_link",
-    "caster_front_right_2_link",
-    "caster_front_left_2_link",
-    "caster_back_right_2_link",
-    "caster_back_left_2_link",
-)
 WHEELS = ("wheel_1", "wheel_2", "wheel_3", "wheel_4")
 MOUNT_XYZ = (0.12, -0.03, 0.2)
 MOUNT_RPY = (0.02, -0.03, 0.3)
