@@ -55,6 +55,8 @@ NEEDS: dict[tuple[str, str], str | tuple[str, ...]] = {
     ("POST", f"{API}/analyses/{{analysis_id}}/reviews"): "review",
     ("POST", f"{API}/systems"): "admin",
     ("POST", f"{API}/systems/{{system_id}}/revisions"): "admin",
+    ("POST", f"{API}/systems/package"): "admin",
+    ("POST", f"{API}/systems/{{system_id}}/revisions/package"): "admin",
     ("POST", f"{API}/parameter-sets"): "admin",
     ("POST", f"{API}/parameter-sets/{{parameter_set_id}}/revisions"): "admin",
     ("POST", f"{API}/identifications"): "admin",
@@ -158,8 +160,28 @@ def make_env(svc: Service) -> Env:
     return Env(svc, ids, csv, system["latest"]["document"], params["latest"]["document"], login)
 
 
+def package_upload() -> dict[str, Any]:
+    """A small robot description package (a cart URDF with four wheels and a 3-joint arm)."""
+    import io
+    import tarfile
+
+    from tests.core.test_urdf_import_errors import CART, CONTACTS
+
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        info = tarfile.TarInfo("cart/robot.urdf")
+        info.size = len(CART.encode())
+        tar.addfile(info, io.BytesIO(CART.encode()))
+    return {
+        "files": {"file": ("cart.tar.gz", buf.getvalue(), "application/gzip")},
+        "data": {"contacts": CONTACTS},
+    }
+
+
 Body = Callable[[Env, str], dict[str, Any]]
 BODIES: dict[tuple[str, str], Body] = {
+    ("POST", f"{API}/systems/package"): lambda e, _: package_upload(),
+    ("POST", f"{API}/systems/{{system_id}}/revisions/package"): lambda e, _: package_upload(),
     ("POST", f"{API}/systems"): lambda e, _: {"json": {"document": e.system_doc}},
     ("POST", f"{API}/systems/{{system_id}}/revisions"): lambda e, _: {"json": {"document": e.system_doc}},
     ("POST", f"{API}/parameter-sets"): lambda e, _: {
@@ -260,6 +282,9 @@ def test_allowed_roles_really_succeed(demo):
         ("GET", f"{API}/analyses/{{analysis_id}}/timeline", "viewer"): 200,
         ("GET", f"{API}/systems/{{system_id}}/revisions/{{revision}}", "viewer"): 200,
         ("GET", f"{API}/trajectories/{{trajectory_id}}/original", "viewer"): 200,
+        # last: a package revision turns the demo system into the cart
+        ("POST", f"{API}/systems/package", "admin"): 201,
+        ("POST", f"{API}/systems/{{system_id}}/revisions/package", "admin"): 201,
     }
     for (method, path, role), code in expect.items():
         url, kw = request_for(env, method, path, role)
