@@ -120,3 +120,27 @@ def test_tree_compiled_variance_equals_the_per_direction_passes(moving: bool) ->
     want = per_direction_std(system, params, traj, params.uncertainty, base)
     assert want.max() > 1e-3
     np.testing.assert_allclose(got, want, rtol=1e-9)
+
+
+def test_tree_com_kernel_with_a_payload_equals_the_numpy_reference() -> None:
+    """Force-Angle and ZMP use the compiled COM (core.kernels.com_kernel) of the aligned tree:
+    equal to the numpy path (held to Pinocchio above), with a payload held part of the time."""
+    from tipover.core.model.payload import Payload
+    from tipover.core.motion.readers import from_arrays
+    from tipover.core.parameters.parameter_set import parameters_from_dict
+    from tipover.core.stability.criteria import criteria_timeline
+
+    rng = np.random.default_rng(5)
+    system = random_tree_system(rng, 8)
+    assert system.tree.tool_body == system.n_bodies - 1 and system.tree.aligned.any()
+    P = random_std_params(rng, system.n_bodies)
+    params = parameters_from_dict({"format": "standard", "links": P.tolist()}, system)
+    N = 300
+    q, qd, qdd = _samples(rng, N, system.n_joints)
+    t = np.arange(N) * 1e-2
+    payload = Payload(mass=2.5, com_e=(0.05, -0.02, 0.1), inertia_e=None, t_grasp=0.5, t_release=2.0)
+    got = criteria_timeline(system, params, from_arrays(t, q, qd, qdd), payloads=[payload]).com_b
+    want = system_com_b(system, P, q, [payload], t)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    held = (t >= 0.5) & (t < 2.0)
+    assert np.abs(got[held] - system_com_b(system, P, q)[held]).max() > 1e-3  # the payload mattered
