@@ -67,8 +67,13 @@ def bad_import(page: Page, package: Path) -> str:
     p.click("form.package-import button[type=submit]")
     p.wait_for_selector(".package-result .problem", timeout=60_000)
     text = p.inner_text(".package-result")
-    assert "not imported" in text and "contact link 'nope' is not a link of the URDF" in text, text
-    assert "How to fix: links: base_link, base_footprint" in text, text  # the service's hint
+    assert "not imported" in text and "See Contact links below" in text, text
+    # the service names the option (field "contacts"): its message sits under that input
+    note = p.inner_text("#pkg-contacts-error")
+    assert "contact link 'nope' is not a link of the URDF" in note, note
+    assert "How to fix: links: base_link, base_footprint" in note, note  # the service's hint
+    assert p.get_attribute("#pkg-contacts", "aria-invalid") == "true"
+    text += "\n" + note
     assert p.is_enabled("form.package-import button[type=submit]")
     assert p.get_attribute("form.package-import", "aria-busy") is None
     # the 422 answer is logged by the browser as a failed resource; expected
