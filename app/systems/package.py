@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import atexit
 import io
+import lzma
 import shutil
 import tarfile
 import tempfile
 import threading
 import zipfile
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -33,6 +35,11 @@ MAX_FILES = 5000
 MAX_BYTES = 256 * 1024 * 1024
 """Unpacked size limit (bytes read, not declared), and the number of files."""
 _CHUNK = 1 << 20
+_UNREADABLE = (
+    zipfile.BadZipFile, tarfile.TarError, EOFError, OSError, RuntimeError, NotImplementedError, zlib.error,
+    lzma.LZMAError, ValueError,
+)  # fmt: skip
+"""What a damaged, encrypted or oddly compressed archive raises while it is read."""
 
 
 def _refuse(message: str, field: str = "file", hint: str | None = None) -> Unprocessable:
@@ -56,10 +63,13 @@ class _Budget:
         self.files = 0
         self.bytes = 0
 
-    def copy(self, src: IO[bytes], dst: Path, name: str) -> None:
+    def count(self, name: str) -> None:
         self.files += 1
         if self.files > MAX_FILES:
-            raise _refuse(f"the package has more than {MAX_FILES} files")
+            raise _refuse(f"the package has more than {MAX_FILES} files and folders (at member {name!r})")
+
+    def copy(self, src: IO[bytes], dst: Path, name: str) -> None:
+        self.count(name)
         dst.parent.mkdir(parents=True, exist_ok=True)
         with open(dst, "xb") as out:
             while chunk := src.read(_CHUNK):
@@ -106,20 +116,27 @@ def unpack(data: bytes, target: Path) -> None:
     else:
         members = _tar_members(data)
     budget = _Budget()
+    name = ""
     try:
         for name, is_dir, stream in members:
             rel = _safe_name(name)
             if is_dir:
+                budget.count(name)
                 (target / rel).mkdir(parents=True, exist_ok=True)
             else:
                 assert stream is not None
                 budget.copy(stream, target / rel, name)
-    except (zipfile.BadZipFile, tarfile.TarError, EOFError, OSError) as e:
-        if isinstance(e, FileExistsError):
-            raise _refuse(f"package member {e.filename!r} appears twice") from None
+    except FileExistsError:
         raise _refuse(
-            f"not a readable .zip or .tar.gz robot description package ({e})",
-            hint="pack the description folder with `zip -r` or `tar czf`",
+            f"package member {name!r} clashes with another one (it appears twice, or a file stands where "
+            "its folder would be)"
+        ) from None
+    except _UNREADABLE as e:  # the reason without the server's paths (an OSError names them)
+        reason = type(e).__name__ if isinstance(e, OSError) else str(e)[:200]
+        where = f" at member {name!r}" if name else ""
+        raise _refuse(
+            f"not a readable .zip or .tar.gz robot description package{where} ({reason})",
+            hint="pack the description folder with `zip -r` or `tar czf` (no encryption)",
         ) from None
 
 

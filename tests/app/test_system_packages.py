@@ -129,6 +129,15 @@ def _zip(members: dict[str, bytes]) -> bytes:
     return buf.getvalue()
 
 
+def _corrupt_zip() -> bytes:
+    """A zip whose deflated member is damaged after its header (zlib or CRC error on reading)."""
+    data = bytearray(_zip({"r.urdf": URDF * 50}))
+    start = data.index(b"r.urdf") + len(b"r.urdf")
+    for k in range(start + 10, start + 40):
+        data[k] ^= 0x5A
+    return bytes(data)
+
+
 URDF = b"""<robot name="r"><link name="base"><inertial><mass value="1"/>
 <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link></robot>"""
 
@@ -151,6 +160,8 @@ URDF = b"""<robot name="r"><link name="base"><inertial><mass value="1"/>
         ),
         (_tar({"r.urdf": URDF}), {"urdf": "", "contacts": "nope"}, "nope"),
         (_tar({"r.urdf": URDF}), {"urdf": "", "hold": "nonsense"}, "JOINT=VALUE"),
+        (_tar({"a": b"x", "a/r.urdf": URDF}), {"urdf": ""}, "'a/r.urdf' clashes"),  # a file as a folder
+        (_tar({"r.urdf": URDF, "./r.urdf": URDF}), {"urdf": ""}, "'./r.urdf' clashes"),
     ],
 )
 def test_hostile_or_broken_packages_are_refused_and_nothing_is_stored(service, package, fields, expected):  # type: ignore[no-untyped-def]
@@ -158,6 +169,14 @@ def test_hostile_or_broken_packages_are_refused_and_nothing_is_stored(service, p
     r = _post(service, package, **fields)
     assert r.status_code == 422, r.text
     assert expected in r.text
+    assert "/tmp" not in r.text and "tipover-package" not in r.text, r.text  # no server paths
+    assert _counts(service) == before
+
+
+def test_a_damaged_archive_is_a_422_not_a_500(service):  # type: ignore[no-untyped-def]
+    before = _counts(service)
+    r = _post(service, _corrupt_zip(), urdf="")
+    assert r.status_code == 422 and "not a readable" in r.text, r.text
     assert _counts(service) == before
 
 
