@@ -2,6 +2,7 @@
 // and the pieces the list pages share (state in the URL query, loading, search, sortable
 // headers, pager).
 import { api } from "./api.js";
+import { diff } from "./docdiff.js";
 import { fmtTime, h, problemView, toast } from "./dom.js";
 
 // A list's state (q, sort, offset, limit and the page's filters) read from and written to the
@@ -83,25 +84,6 @@ export function pager(page, what, onOffset) {
     h("button", { type: "button", class: "prev", disabled: offset === 0, onclick: () => onOffset(Math.max(0, offset - limit)) }, "← Previous"),
     h("span", { class: "range", "aria-live": "polite" }, `${offset + 1}–${Math.min(offset + limit, total)} of ${total} ${what}`),
     h("button", { type: "button", class: "next", disabled: offset + limit >= total, onclick: () => onOffset(offset + limit) }, "Next →"));
-}
-
-// Flatten a JSON document to {path: value} for a readable diff.
-export function flatten(doc, prefix = "", out = {}) {
-  if (doc !== null && typeof doc === "object") {
-    const entries = Array.isArray(doc) ? doc.map((v, i) => [String(i), v]) : Object.entries(doc);
-    if (!entries.length) out[prefix || "(root)"] = Array.isArray(doc) ? "[]" : "{}";
-    for (const [k, v] of entries) flatten(v, prefix ? `${prefix}.${k}` : k, out);
-  } else {
-    out[prefix || "(root)"] = doc;
-  }
-  return out;
-}
-
-export function diff(a, b) {
-  const fa = flatten(a), fb = flatten(b);
-  const keys = [...new Set([...Object.keys(fa), ...Object.keys(fb)])].sort();
-  return keys.filter((k) => JSON.stringify(fa[k]) !== JSON.stringify(fb[k]))
-    .map((k) => ({ path: k, before: fa[k], after: fb[k] }));
 }
 
 // Indented JSON with arrays of numbers or strings kept on one line (DH rows, polygons).

@@ -153,7 +153,7 @@ def test_systems_parameter_sets_and_revision_diff(page, server):
     page.goto("/systems/1")
     p.wait_for_selector(".diff-table")
     diff = p.inner_text(".diff-table")
-    assert "platform.bodies.0.mass" in diff and "75" in diff
+    assert "platform.bodies[platform].mass" in diff and "75" in diff  # bodies by name
     page.shot("07_system_revisions_diff")
     page.goto("/parameter-sets/1")
     p.wait_for_selector("pre.json")
