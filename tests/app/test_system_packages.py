@@ -8,38 +8,26 @@ import hashlib
 import io
 import tarfile
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
 from sqlalchemy import func, select
 
+from tests.core.urdf_cases import SHARE
+from tests.core.urdf_cases import TIAGO_CONTACTS as URDF_TIAGO_CONTACTS
 from tipover.app.models import Blob, System, SystemRevision
 
 from .conftest import run_worker
 
 API = "/api/v1"
 ERD = "example-robot-data"
-TIAGO_CONTACTS = ",".join(
-    ["wheel_right_link", "wheel_left_link"]
-    + [f"caster_{a}_{b}_2_link" for a in ("front", "back") for b in ("right", "left")]
-)
-
-
-def _share() -> Path:
-    import importlib.metadata
-
-    dist = importlib.metadata.distribution("example-robot-data")
-    for f in dist.files or []:
-        if str(f).endswith("tiago_description/robots/tiago_no_hand.urdf"):
-            return Path(dist.locate_file(f)).parents[4]  # .../share (holds example-robot-data/)
-    pytest.skip("example-robot-data is not installed")
+TIAGO_CONTACTS = ",".join(URDF_TIAGO_CONTACTS)
 
 
 @pytest.fixture(scope="module")
 def tiago_package() -> bytes:
     """tiago_description as a user packs it: package:// paths resolve inside the archive."""
-    root = _share() / ERD / "robots" / "tiago_description"
+    root = SHARE / ERD / "robots" / "tiago_description"
     buf = io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w:gz") as tar:
         tar.add(root, arcname=f"{ERD}/robots/tiago_description")

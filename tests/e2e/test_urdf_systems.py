@@ -9,42 +9,29 @@ the page. Screenshots at 1366x800 and 390x844 go to /tmp/shots-urdf/ (look at th
 
 from __future__ import annotations
 
-import importlib.metadata
 import re
 import tarfile
 from pathlib import Path
 
 import pytest
 
+from tests.core.urdf_cases import SHARE, TIAGO_CONTACTS
+
 from .conftest import Page
 from .test_dashboard import assert_clean
 
 ERD = "example-robot-data"
 URDF = f"{ERD}/robots/tiago_description/robots/tiago_no_hand.urdf"
-CONTACTS = ",".join(
-    ["wheel_right_link", "wheel_left_link"]
-    + [f"caster_{a}_{b}_2_link" for a in ("front", "back") for b in ("right", "left")]
-)
+CONTACTS = ",".join(TIAGO_CONTACTS)
 SHOTS = Path("/tmp/shots-urdf")
 
 
 @pytest.fixture(scope="module")
 def tiago_package(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """tiago_description packed as a user would (package:// paths resolve inside the archive)."""
-    dist = importlib.metadata.distribution(ERD)
-    share = next(
-        (
-            Path(dist.locate_file(f)).parents[4]
-            for f in dist.files or []
-            if str(f).endswith("tiago_description/robots/tiago_no_hand.urdf")
-        ),
-        None,
-    )
-    if share is None:
-        pytest.skip("example-robot-data is not installed")
     path = tmp_path_factory.mktemp("pkg") / "tiago_description.tar.gz"
     with tarfile.open(path, mode="w:gz") as tar:
-        tar.add(share / ERD / "robots" / "tiago_description", arcname=f"{ERD}/robots/tiago_description")
+        tar.add(SHARE / ERD / "robots" / "tiago_description", arcname=f"{ERD}/robots/tiago_description")
     return path
 
 
