@@ -35,7 +35,7 @@ from tipover.core.parameters.parameter_set import ParameterSet
 from tipover.core.stability.edge_terms import MSZ1_VARIATION, msz1_sensitivity, platform_terms
 from tipover.core.stability.mhs import (
     EdgeMap,
-    MHSTimeline,
+    arm_timeline,
     edge_map,
     mhs_timeline,
     unstable_intervals,
@@ -180,11 +180,11 @@ def analyze(
     floor = resolve_floor(system, traj, options.floor_slope_deg)
     g_b = floor.g_b  # None: level
     pm, base, lower = platform_terms(system, traj, g_b)
-    f = base_wrench(system, params.p_std, traj.q, traj.qd, traj.qdd, base, g_b=g_b)
+    em = edge_map(system, params.arm_mass)
+    f, tl = arm_timeline(system, params.p_std, em, traj.q, traj.qd, traj.qdd, base, lower, g_b=g_b)
     if payloads:
         f = f + payload_wrench(system, payloads, traj.t, traj.q, traj.qd, traj.qdd, base, g_b=g_b)
-    em = edge_map(system, params.arm_mass)
-    tl: MHSTimeline = mhs_timeline(em, f, lower)
+        tl = mhs_timeline(em, f, lower)
     M, alpha_i, alpha, crit, margin_mm = tl.M, tl.alpha_i, tl.alpha, tl.critical, tl.margin_mm
     m_held = held_mass(payloads, traj.t)
     if payloads:

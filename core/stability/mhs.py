@@ -22,6 +22,8 @@ import numpy as np
 
 from tipover.core.edge_kernels import mhs_kernel
 from tipover.core.frames import wrench_transform
+from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.kinematics import BaseMotion
 from tipover.core.model.system import RobotSystem
 
 
@@ -131,6 +133,25 @@ def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = N
         out.margin_mm,
     )
     return out
+
+
+def arm_timeline(
+    system: RobotSystem,
+    p_std: np.ndarray,
+    em: EdgeMap,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    base: BaseMotion | None = None,
+    lower: np.ndarray | None = None,
+    *,
+    g_b: np.ndarray | None = None,
+) -> tuple[np.ndarray, MHSTimeline]:
+    """The arm's base wrench f_base_0 (N, 6) (N, N m, S_0) and its MHS timeline, without payloads:
+    :func:`core.mechanics.dynamics.base_wrench` followed by :func:`mhs_timeline` (arguments as
+    theirs)."""
+    f = base_wrench(system, p_std, q, qd, qdd, base, g_b=g_b)
+    return f, mhs_timeline(em, f, lower)
 
 
 def unstable_intervals(t: np.ndarray, alpha: np.ndarray, critical: np.ndarray) -> list[dict[str, object]]:
