@@ -32,15 +32,15 @@ from tipover.core.model.payload import Payload, held_mass
 from tipover.core.model.system import RobotSystem
 from tipover.core.motion.trajectory import Trajectory
 from tipover.core.parameters.parameter_set import ParameterSet
-from tipover.core.stability.edge_terms import MSZ1_VARIATION, msz1_sensitivity, platform_terms
+from tipover.core.stability.edge_terms import msz1_sensitivity, platform_terms
 from tipover.core.stability.mhs import (
     EdgeMap,
     arm_timeline,
     edge_map,
     mhs_timeline,
-    unstable_intervals,
 )
-from tipover.core.stability.normalisation import Nominal, nearest_edge_margin, normalisation
+from tipover.core.stability.normalisation import Nominal, normalisation
+from tipover.core.stability.summary import TimelineStats, base_summary, msz1_assumption
 from tipover.core.stability.uncertainty import propagate
 
 PLATFORM_COLUMNS = ("x", "y", "phi", "v", "omega", "a_x", "a_y", "tau_l", "tau_r")
@@ -189,46 +189,32 @@ def analyze(
     m_held = held_mass(payloads, traj.t)
     if payloads:
         margin_mm = margin_mm * em.total_weight / (em.total_weight + m_held * system.gravity)
-    nearest = nearest_edge_margin(M, em.total_weight + m_held * system.gravity, traj.t)
     norm = normalisation(alpha, options.nominal)
     a_nom = norm.alpha_nom
     alpha_hat = alpha / a_nom
-    k = int(np.argmin(alpha_hat))
-    intervals = unstable_intervals(traj.t, alpha, crit)
-    summary: dict[str, Any] = {
-        "verdict": "unstable" if intervals else "stable",
-        "unstable_at_start": bool(alpha[0] < 0),
-        "min_alpha_hat": float(alpha_hat[k]),
-        "t_min_alpha_hat": float(traj.t[k]),
-        "critical_edge_at_min": int(crit[k] + 1),
-        "min_margin_mm": float(margin_mm.min()),  # of the alpha-critical edge
-        "t_min_margin_mm": float(traj.t[int(np.argmin(margin_mm))]),
-        "unstable_intervals": intervals,
-        "samples": int(traj.n_samples),
-        "duration_s": float(traj.t[-1] - traj.t[0]),
-        "alpha_nom": a_nom,
-        "nominal": options.nominal,
-        "nominal_used": norm.used,
-        "nominal_note": norm.note,
-        "total_mass_kg": em.total_weight / system.gravity,  # arm + lower bodies, without payload
-        "max_payload_held_kg": float(m_held.max()),
-        "carried_mass_kg": em.total_weight / system.gravity + float(m_held.max()),
-        **nearest,
-        "system": system.name,
-        "wrench_frame": system.wrench_frame,
-        "parameters": params.name,
-        "parameters_label": params.label,
-        "derived": list(traj.derived),
-        "derivative_method": traj.derivative_method,
-        "assumptions": list(system.assumptions),
-        "warnings": [
-            *traj.warnings,
-            *floor.warnings,
-            *params.warnings,
-            *([norm.note] if norm.note else []),
-            *system.tree.limit_warnings(traj.t, traj.q),
-        ],
-    }
+    stats = TimelineStats.of(
+        system,
+        traj.t,
+        traj.q,
+        M,
+        alpha,
+        alpha_hat,
+        crit,
+        margin_mm,
+        em.total_weight + m_held * system.gravity,
+    )
+    summary = base_summary(
+        system,
+        params,
+        stats,
+        norm,
+        options.nominal,
+        total_weight=em.total_weight,
+        max_payload_held_kg=float(m_held.max()),
+        derived=traj.derived,
+        derivative_method=traj.derivative_method,
+        warnings=[*traj.warnings, *floor.warnings],
+    )
     extra: dict[str, np.ndarray] = {}
     if floor.summary() is not None:
         summary["floor"] = floor.summary()
@@ -240,11 +226,7 @@ def analyze(
         msz1 = msz1_sensitivity(system, params, traj, base, f, lower, a_nom, g_b)
         summary["msz1"] = msz1
         if msz1["assumed"]:
-            summary["assumptions"].append(
-                f"msz1 = {msz1['value_kg_m']:.4g} kg m from the {msz1['source']} (a fixed-base wrench "
-                f"cannot identify it); min alpha_hat {msz1['min_alpha_hat_minus']:.4g} / "
-                f"{msz1['min_alpha_hat_plus']:.4g} at -/+{MSZ1_VARIATION:.0%} of it"
-            )
+            summary["assumptions"].append(msz1_assumption(msz1))
     extra |= floor.columns()
     if payloads:
         extra["payload_kg"] = m_held

@@ -1,0 +1,245 @@
+"""Trajectory files read in pieces, for logs larger than memory: CSV and Parquet.
+
+:func:`open_chunks` opens a file and checks its header (the CSV reader's own rules,
+:func:`core.motion.csv_reader._csv_columns`); :meth:`ChunkSource.pieces` yields consecutive
+:class:`Piece` s of float64 samples, parsed by the same code as the in-memory readers
+(:func:`core.motion.csv_reader._parse_numbers`, the same float64 casts for Parquet), so a piece
+holds exactly the numbers the whole-file reader gives for those rows.  A bad cell or null is
+an :class:`~core.errors.InputError` located by the file's line (CSV) or ``rows[i]`` (Parquet)
+as the whole-file reader locates it; :meth:`ChunkSource.locate` finds the line of any row later
+(for the validation in :mod:`core.motion.stream_checks`).
+
+Only the joint columns stream: platform, payload and attitude columns are reported by
+:attr:`ChunkSource.extras` and the streaming analysis refuses them.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from tipover.core.errors import InputError
+from tipover.core.motion.csv_reader import (
+    _Column,
+    _csv_columns,
+    _csv_header,
+    _diagnose_csv,
+    _no_rows_error,
+    _parse_numbers,
+    _record_line,
+    _stack,
+)
+from tipover.core.motion.trajectory import _QUANTITIES
+
+BLOCK_BYTES = 32 << 20
+"""Bytes of CSV text parsed at a time (about 3 * 10^5 rows of t and 6 joints)."""
+PARQUET_BATCH_ROWS = 1 << 18
+"""Rows per Parquet record batch read."""
+_HEADER_BYTES = 1 << 20
+"""The CSV header (with its comment lines) must lie in the first MiB."""
+
+
+@dataclass(frozen=True)
+class Piece:
+    """Rows ``start .. start + n - 1`` (0-based data rows of the file).
+
+    t : (n,) s;  q : (n, nj) rad (or m);  qd : (n, nj) rad/s or None;  qdd : (n, nj) rad/s² or None
+    """
+
+    start: int
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray | None
+    qdd: np.ndarray | None
+
+
+@dataclass
+class ChunkSource:
+    """A CSV or Parquet trajectory file opened for reading in pieces.
+
+    source : label in errors (the file name); kind : ``"csv"`` or ``"parquet"``
+    total_rows : rows of a Parquet file (its metadata); None for CSV (unknown until read)
+    size_bytes : the file's size; extras : names of platform, payload, attitude columns
+    has_qd, has_qdd : whether velocity / acceleration columns are given
+    """
+
+    path: Path
+    source: str
+    kind: str
+    joint_names: tuple[str, ...]
+    columns: dict[tuple[str, int], _Column]
+    names: list[str]
+    size_bytes: int
+    total_rows: int | None
+    header_line: int = 0
+    data_offset: int = 0
+    _csv_pieces: list[tuple[int, int, int, int]] = field(default_factory=list)  # row0, offset, size, line
+
+    @property
+    def extras(self) -> list[str]:
+        return [c.name for c in self.columns.values() if c.quantity == "extra"]
+
+    @property
+    def has_qd(self) -> bool:
+        return ("qd", 0) in self.columns
+
+    @property
+    def has_qdd(self) -> bool:
+        return ("qdd", 0) in self.columns
+
+    def pieces(self) -> Iterator[Piece]:
+        """Consecutive pieces of the whole file, from its first data row."""
+        yield from (self._csv() if self.kind == "csv" else self._parquet())
+
+    def bytes_done(self, piece: Piece) -> int:
+        """How far into the file (bytes) the reader is after ``piece`` (CSV; for progress)."""
+        if self.kind == "csv" and self._csv_pieces:
+            _, offset, size, _ = self._csv_pieces[-1]
+            return offset + size
+        return 0
+
+    def locate(self, i: int, quantity: str, j: int) -> dict[str, Any]:
+        """InputError location of data row i (0-based, whole file) in column (quantity, j)."""
+        column = {"column": self.columns[(quantity, j)].name}
+        if self.kind == "parquet":
+            return {"field": f"rows[{i}]"} | column
+        row0, offset, size, line = next(p for p in reversed(self._csv_pieces) if p[0] <= i)
+        with open(self.path, "rb") as f:
+            f.seek(offset)
+            data = pa.py_buffer(f.read(size))
+        return {"row": _record_line(data, line, self.names, self.source, i - row0)} | column
+
+    def _arrays(self, table: pa.Table, start: int) -> Piece:
+        n = len(self.joint_names)
+        arrays = {
+            quantity: _stack(table, [self.columns[(quantity, j)] for j in range(n)])
+            for quantity in _QUANTITIES
+            if (quantity, 0) in self.columns
+        }
+        t = table.column(self.columns[("t", 0)].name).to_numpy()
+        return Piece(start, t, arrays["q"], arrays.get("qd"), arrays.get("qdd"))
+
+    def _csv(self) -> Iterator[Piece]:
+        """CSV text in blocks of ``BLOCK_BYTES`` cut after a newline, each parsed by pyarrow as
+        the whole file would be; a bad block is diagnosed line by line with its first line."""
+        self._csv_pieces.clear()
+        rows, lines, offset = 0, self.header_line + 1, self.data_offset
+        carry = b""
+        with open(self.path, "rb") as f:
+            f.seek(offset)
+            while True:
+                block = f.read(BLOCK_BYTES)
+                eof = not block
+                text = carry + block
+                cut = len(text) if eof else text.rfind(b"\n") + 1
+                if cut == 0 and not eof:  # no newline yet: a very long line
+                    carry = text
+                    continue
+                piece, carry = text[:cut], text[cut:]
+                if piece:
+                    data = pa.py_buffer(piece)
+                    self._csv_pieces.append((rows, offset, len(piece), lines))
+                    try:
+                        table = _parse_numbers(data, self.names)
+                        bad = any(column.null_count for column in table.columns)
+                        reason = "empty cell"
+                    except pa.ArrowException as err:
+                        bad, reason = True, str(err)
+                    if bad:
+                        raise _diagnose_csv(data, lines, self.names, self.source, reason)
+                    if table.num_rows:
+                        yield self._arrays(table, rows)
+                    rows += table.num_rows
+                    lines += piece.count(b"\n")
+                    offset += len(piece)
+                if eof:
+                    break
+        if rows == 0:
+            raise _no_rows_error(self.source, self.header_line)
+
+    def _parquet(self) -> Iterator[Piece]:
+        """Record batches of ``PARQUET_BATCH_ROWS``, each column checked as the whole-file
+        reader checks it (numbers, no null) and cast to float64."""
+        try:
+            pf = pq.ParquetFile(self.path)
+            rows = 0
+            for batch in pf.iter_batches(batch_size=PARQUET_BATCH_ROWS):
+                floats = []
+                for name, column in zip(self.names, batch.columns, strict=True):
+                    if column.null_count:
+                        i = rows + int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0])
+                        raise InputError(
+                            "empty value (null)",
+                            source=self.source,
+                            column=name,
+                            field=f"rows[{i}]",
+                            hint="every value must be a number",
+                        )
+                    try:
+                        floats.append(column.cast(pa.float64()))
+                    except pa.ArrowInvalid as err:  # an integer beyond 2^53
+                        raise InputError(f"column {name!r}: {err}", source=self.source, column=name) from None
+                if batch.num_rows:
+                    yield self._arrays(pa.Table.from_arrays(floats, names=self.names), rows)
+                rows += batch.num_rows
+        except (pa.ArrowException, OSError) as err:
+            raise _parquet_error(err, self.source) from None
+
+
+def open_chunks(
+    path: str | os.PathLike[str], *, joint_names: tuple[str, ...], source: str | None = None
+) -> ChunkSource:
+    """Open a ``.csv`` or ``.parquet`` trajectory file for :meth:`ChunkSource.pieces`: its header
+    (CSV) or schema (Parquet) checked, no data read yet.  joint_names : the system's n names."""
+    path = Path(path)
+    label = source or path.name
+    suffix = path.suffix.lower()
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise InputError("file not found", source=label, hint=f"check the path {str(path)!r}") from None
+    n = len(joint_names)
+    if suffix == ".csv":
+        with open(path, "rb") as f:
+            head = f.read(_HEADER_BYTES)
+        line, offset, names = _csv_header(pa.py_buffer(head), label)
+        columns = _csv_columns(names, n, label, line, joint_names)
+        return ChunkSource(path, label, "csv", joint_names, columns, names, size, None, line, offset)
+    if suffix == ".parquet":
+        try:
+            pf = pq.ParquetFile(path)
+        except (pa.ArrowException, OSError) as err:
+            raise _parquet_error(err, label) from None
+        schema = pf.schema_arrow
+        names = list(schema.names)
+        columns = _csv_columns(names, n, label, None, joint_names)
+        for f in schema:
+            if not (pa.types.is_floating(f.type) or pa.types.is_integer(f.type)):
+                raise InputError(
+                    f"column {f.name!r} holds {f.type}, not numbers",
+                    source=label,
+                    column=f.name,
+                    hint="store every column as float64 (t in s, angles in rad)",
+                )
+        return ChunkSource(path, label, "parquet", joint_names, columns, names, size, pf.metadata.num_rows)
+    raise InputError(
+        f"cannot stream a {suffix or 'suffix-less'} file",
+        source=label,
+        hint="streaming reads .csv and .parquet files; analyse other formats in memory",
+    )
+
+
+def _parquet_error(err: BaseException, source: str) -> InputError:
+    detail = str(err).partition("\n")[0]
+    return InputError(
+        f"cannot read the Parquet file: {detail}",
+        source=source,
+        hint="is it a complete Parquet file? Write it with pyarrow, pandas or polars",
+    )
