@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 
 from tipover.core.cli.arguments import (
     add_derivative_arguments,
@@ -32,6 +33,7 @@ from tipover.core.cli.arguments import (
     floor_slope_arg,
     nominal_arg,
 )
+from tipover.core.cli.stream_mode import add_stream_arguments
 
 TRAJECTORY_SUFFIXES = (".csv", ".json", ".parquet", ".bag", ".mcap", ".db3")
 """What ``TRAJECTORY`` may end with (any case): the format comes from it; a rosbag2 directory
@@ -94,6 +96,7 @@ def add_analyze_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser])
         "replacing the system file's platform.floor_slope_deg (docs/floors.md)",
     )
     add_topic_argument(a)
+    add_stream_arguments(a)
     a.set_defaults(run=analyze_command)
 
 
@@ -102,11 +105,12 @@ def analyze_command(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from tipover.core.analysis import AnalysisOptions, analyze, warm_up
+    from tipover.core.cli.stream_mode import plan
     from tipover.core.model.payload import parse_payload_option
     from tipover.core.model.system import load_system
     from tipover.core.motion.bag_topics import is_bag_path
     from tipover.core.motion.readers import read_trajectory
-    from tipover.core.motion.writers import ANALYSIS_SUFFIXES, MCAP_SUFFIX, write_summary, write_timeline
+    from tipover.core.motion.writers import ANALYSIS_SUFFIXES, MCAP_SUFFIX, write_timeline
     from tipover.core.parameters.parameter_set import load_parameters
 
     if not is_bag_path(Path(args.trajectory)):
@@ -116,6 +120,9 @@ def analyze_command(args: argparse.Namespace) -> int:
     system = load_system(args.system)
     params = load_parameters(args.params, system)
     payloads = tuple(parse_payload_option(text) for text in args.payload)
+    streamed = plan(args, params, system.joint_names)
+    if streamed is not None:
+        return _print_summary(args, _analyze_streaming(args, system, params, streamed))
     warming = threading.Thread(target=warm_up, args=(system,), daemon=True)
     warming.start()  # overlaps kernel loading with parsing the file
     traj = read_trajectory(
@@ -135,9 +142,40 @@ def analyze_command(args: argparse.Namespace) -> int:
         write_timeline_mcap(args.out, result, system)
     elif args.out:
         write_timeline(args.out, result.columns())
+    return _print_summary(args, result.summary)
+
+
+def _analyze_streaming(args: argparse.Namespace, system: Any, params: Any, source: Any) -> dict[str, Any]:
+    """The summary of the streaming analysis (docs/streaming.md), the timeline written to --out."""
+    from tipover.core.cli.arguments import derivative_options
+    from tipover.core.cli.stream_mode import ProgressBar
+    from tipover.core.motion.stream_samples import DEFAULT_CHUNK_ROWS
+    from tipover.core.stability.streaming import analyze_stream
+
+    bar = ProgressBar()
+    try:
+        return analyze_stream(
+            system,
+            params,
+            source,
+            nominal=args.nominal,
+            floor_slope_deg=args.floor_slope,
+            derivatives=derivative_options(args),
+            chunk_rows=args.chunk_rows or DEFAULT_CHUNK_ROWS,
+            out=args.out,
+            progress=bar,
+        )
+    finally:
+        bar.close()
+
+
+def _print_summary(args: argparse.Namespace, s: dict[str, Any]) -> int:
+    """The summary to --summary (with a one-line verdict on stdout) or as JSON on stdout; its
+    warnings on stderr."""
+    from tipover.core.motion.writers import write_summary
+
     if args.summary:
-        write_summary(args.summary, result.summary)
-        s = result.summary
+        write_summary(args.summary, s)
         print(
             f"{s['verdict']}: min alpha_hat {s['min_alpha_hat']:.4g} at t = {s['t_min_alpha_hat']:.4g} s "
             f"(edge e{s['critical_edge_at_min']}), {len(s['unstable_intervals'])} unstable interval(s), "
@@ -151,7 +189,7 @@ def analyze_command(args: argparse.Namespace) -> int:
                 f"{m['min_alpha_hat_plus']:.4g} at -/+{m['variation']:.0%} msz1 ({m['source']})"
             )
     else:
-        print(json.dumps(result.summary, indent=2))
-    for w in result.summary["warnings"]:
+        print(json.dumps(s, indent=2))
+    for w in s["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     return 0
