@@ -155,6 +155,20 @@ def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
     first = AnalysisOptions(nominal="first")
     nominal = AnalysisOptions(nominal=1.0)  # any alpha at the first sample
 
+    def streaming() -> None:  # core.stability.streaming: a file analysed chunk by chunk
+        import tempfile
+
+        from tipover.core.motion.chunks import open_chunks
+        from tipover.core.stability.streaming import analyze_stream
+
+        with tempfile.TemporaryDirectory() as d:
+            path = Path(d) / "warm-up.csv"
+            names = [f"{p}{j + 1}" for p in ("q", "qd", "qdd") for j in range(system.n_joints)]
+            rows = np.column_stack([t, traj.q, traj.qd, traj.qdd])
+            np.savetxt(path, rows, delimiter=",", header=",".join(["t", *names]), comments="")
+            src = open_chunks(path, joint_names=system.joint_names)
+            analyze_stream(system, params, src, chunk_rows=SAMPLES // 2, out=Path(d) / "timeline.parquet")
+
     def identification() -> None:  # core.identification: the wrench of logs (writable arrays)
         q = np.array(traj.q)
         base_wrench(system, np.array(params.p_std), q, np.array(traj.qd), np.array(traj.qdd))
@@ -195,6 +209,7 @@ def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
                 1.0,
             ),
         ),
+        ("streaming analysis", streaming),
         ("identification's wrench", identification),
     ]
 
