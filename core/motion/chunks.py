@@ -26,6 +26,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from tipover.core.errors import InputError
+from tipover.core.motion import csv_reader
 from tipover.core.motion.csv_reader import (
     _Column,
     _csv_columns,
@@ -38,8 +39,9 @@ from tipover.core.motion.csv_reader import (
 )
 from tipover.core.motion.trajectory import _QUANTITIES
 
-BLOCK_BYTES = 32 << 20
-"""Bytes of CSV text parsed at a time (about 3 * 10^5 rows of t and 6 joints)."""
+READ_BYTES = 16 << 20
+"""Bytes of CSV text read from the file at a time; it is parsed in pieces of about
+``core.motion.csv_reader._SCAN_BLOCK`` (4 MiB, ~3 * 10^4 rows of t and 6 joints)."""
 PARQUET_BATCH_ROWS = 1 << 18
 """Rows per Parquet record batch read."""
 _HEADER_BYTES = 1 << 20
@@ -127,40 +129,37 @@ class ChunkSource:
         return Piece(start, t, arrays["q"], arrays.get("qd"), arrays.get("qdd"))
 
     def _csv(self) -> Iterator[Piece]:
-        """CSV text in blocks of ``BLOCK_BYTES`` cut after a newline, each parsed by pyarrow as
-        the whole file would be; a bad block is diagnosed line by line with its first line."""
+        """CSV text in the pieces the whole-file reader diagnoses a bad file in (each ends after
+        the first newline ``_SCAN_BLOCK`` bytes past its start, :func:`core.motion.csv_reader._blocks`),
+        parsed by pyarrow as the whole file is; the first bad piece is diagnosed as there."""
         self._csv_pieces.clear()
         rows, lines, offset = 0, self.header_line + 1, self.data_offset
-        carry = b""
+        text = b""
         with open(self.path, "rb") as f:
             f.seek(offset)
-            while True:
-                block = f.read(BLOCK_BYTES)
-                eof = not block
-                text = carry + block
-                cut = len(text) if eof else text.rfind(b"\n") + 1
-                if cut == 0 and not eof:  # no newline yet: a very long line
-                    carry = text
+            eof = False
+            while text or not eof:
+                cut = text.find(b"\n", csv_reader._SCAN_BLOCK) + 1
+                if cut == 0 and not eof:
+                    more = f.read(READ_BYTES)
+                    eof = not more
+                    text += more
                     continue
-                piece, carry = text[:cut], text[cut:]
-                if piece:
-                    data = pa.py_buffer(piece)
-                    self._csv_pieces.append((rows, offset, len(piece), lines))
-                    try:
-                        table = _parse_numbers(data, self.names)
-                        bad = any(column.null_count for column in table.columns)
-                        reason = "empty cell"
-                    except pa.ArrowException as err:
-                        bad, reason = True, str(err)
-                    if bad:
-                        raise _diagnose_csv(data, lines, self.names, self.source, reason)
-                    if table.num_rows:
-                        yield self._arrays(table, rows)
-                    rows += table.num_rows
-                    lines += piece.count(b"\n")
-                    offset += len(piece)
-                if eof:
-                    break
+                piece, text = (text, b"") if cut == 0 else (text[:cut], text[cut:])
+                data = pa.py_buffer(piece)
+                self._csv_pieces.append((rows, offset, len(piece), lines))
+                try:
+                    table = _parse_numbers(data, self.names)
+                    bad, reason = any(column.null_count for column in table.columns), "empty cell"
+                except pa.ArrowException as err:
+                    bad, reason = True, str(err)
+                if bad:
+                    raise _diagnose_csv(data, lines, self.names, self.source, reason)
+                if table.num_rows:
+                    yield self._arrays(table, rows)
+                rows += table.num_rows
+                lines += piece.count(b"\n")
+                offset += len(piece)
         if rows == 0:
             raise _no_rows_error(self.source, self.header_line)
 

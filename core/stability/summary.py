@@ -119,6 +119,7 @@ class TimelineStats:
             intervals.append(
                 {"t_start": a["t_start"], "t_end": b["t_end"], "edges": a["edges"] + b["edges"][seam:]}
             )
+        intervals += rest
         limits = tuple(
             LimitExcursion(
                 x.outside + y.outside,

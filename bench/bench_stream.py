@@ -1,0 +1,124 @@
+"""Streaming long logs (issue 17): ``tipover analyze --stream`` on a 10^8-sample Parquet file.
+
+Run:  .venv/bin/python bench/bench_stream.py [--samples 1e8] [--compare 1e6] [--threads 2]
+
+Writes ``bench/data/stream_<N>.parquet`` (git-ignored; once, reused): t and the six joint
+positions of the built-in Roberta at 1 kHz, float64, uncompressed (56 bytes a sample: 5.6 GB
+for 10^8), slow sines with a fast burst every 20 s that tips (three unstable intervals per
+burst, with changing critical edges); velocities and accelerations are derived by the
+analysis.  Then runs, under GNU time (``/usr/bin/time -f %M``, peak RSS)::
+
+    tipover analyze FILE --stream --summary S.json --out TL.parquet
+
+and prints wall time, samples/s end to end and peak RSS; and, on ``--compare`` samples, the
+streaming and the in-memory analysis side by side (wall, RSS, summary and timeline equal).
+NUMBA_NUM_THREADS is set to ``--threads``.  Prints Markdown lines for bench/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "bench" / "data"
+FS = 1000.0  # Hz
+ROWS_PER_WRITE = 1 << 20
+
+
+def motion(t: np.ndarray) -> np.ndarray:
+    """(N, 6) rad: slow sines, plus a 2.5 Hz burst on joints 1 and 2 for 0.6 s every 20 s."""
+    phase = np.mod(t, 20.0)
+    burst = (phase > 10.0) & (phase < 10.6)
+    w = 2 * np.pi * np.array([0.3, 0.2, 0.25, 0.1, 0.15, 0.4])
+    q = np.sin(np.outer(t, w)) * np.array([1.0, 0.6, 0.8, 1.0, 1.0, 1.0])
+    kick = burst * 0.25 * np.sin(2 * np.pi * 2.5 * (t - 10.0))
+    q[:, 0] += kick
+    q[:, 1] += kick
+    return q
+
+
+def make_file(n: int) -> Path:
+    """The Parquet trajectory of n samples (written once, in row groups of 2^20 rows)."""
+    DATA.mkdir(parents=True, exist_ok=True)
+    path = DATA / f"stream_{n}.parquet"
+    if path.exists() and pq.ParquetFile(path).metadata.num_rows == n:
+        return path
+    tmp = path.with_suffix(".part")
+    schema = pa.schema([("t", pa.float64())] + [(f"q{j + 1}", pa.float64()) for j in range(6)])
+    t0 = time.perf_counter()
+    with pq.ParquetWriter(tmp, schema, compression="none") as w:
+        for start in range(0, n, ROWS_PER_WRITE):
+            t = np.arange(start, min(start + ROWS_PER_WRITE, n)) / FS
+            q = motion(t)
+            w.write_table(pa.table([t, *q.T], schema=schema))
+    os.replace(tmp, path)
+    print(f"wrote {path} ({path.stat().st_size / 1e9:.2f} GB) in {time.perf_counter() - t0:.0f} s")
+    return path
+
+
+def run(args: list[str], threads: int) -> tuple[float, int]:
+    """Wall time (s) and peak RSS (bytes) of one ``tipover`` process under GNU time."""
+    env = os.environ | {"NUMBA_NUM_THREADS": str(threads)}
+    cmd = ["/usr/bin/time", "-f", "%M", sys.executable, "-m", "tipover.core.cli", *args]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"failed: {' '.join(cmd)}\n{r.stderr}")
+    return wall, int(r.stderr.strip().splitlines()[-1]) * 1024
+
+
+def stream_run(n: int, threads: int) -> None:
+    path = make_file(n)
+    out = DATA / f"stream_{n}_timeline.parquet"
+    summary = DATA / f"stream_{n}_summary.json"
+    args = ["analyze", str(path), "--stream", "--summary", str(summary), "--out", str(out)]
+    wall, rss = run(args, threads)
+    s = json.loads(summary.read_text())
+    print(f"command: NUMBA_NUM_THREADS={threads} /usr/bin/time -f %M tipover {' '.join(args)}")
+    print(
+        f"| {n:.0e} samples, streaming, {threads} threads | {wall:.1f} s | {n / wall / 1e6:.2f} M samples/s "
+        f"| {rss / 2**30:.2f} GiB peak RSS | {len(s['unstable_intervals'])} unstable intervals |"
+    )
+    out.unlink(missing_ok=True)
+
+
+def compare(n: int, threads: int) -> None:
+    """Streaming against in-memory on n samples: time, RSS, and equal results."""
+    path = make_file(n)
+    rows = []
+    outs = {}
+    for mode, extra in (("in memory", []), ("streaming", ["--stream"])):
+        out, summary = DATA / f"cmp_{mode[:2]}.parquet", DATA / f"cmp_{mode[:2]}.json"
+        wall, rss = run(["analyze", str(path), *extra, "--summary", str(summary), "--out", str(out)], threads)
+        outs[mode] = (pq.read_table(out), json.loads(summary.read_text()))
+        rows.append(f"| {n:.0e} samples, {mode}, {threads} threads | {wall:.2f} s | {rss / 2**20:.0f} MiB |")
+        out.unlink()
+        summary.unlink()
+    same = outs["in memory"][1] == outs["streaming"][1] and outs["in memory"][0].equals(outs["streaming"][0])
+    print("\n".join(rows))
+    print(f"summary and timeline equal: {same}")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
+    p.add_argument("--samples", type=float, default=1e8)
+    p.add_argument("--compare", type=float, default=1e6, help="samples of the streaming/in-memory comparison")
+    p.add_argument("--threads", type=int, default=2)
+    a = p.parse_args()
+    compare(int(a.compare), a.threads)
+    stream_run(int(a.samples), a.threads)
+
+
+if __name__ == "__main__":
+    main()
