@@ -57,7 +57,9 @@ def serve(args: argparse.Namespace) -> int:
         from tipover.app.worker.embedded import WorkerPool
 
         pool = WorkerPool(settings, settings.workers)
-        pool.start()
+    # the kernels, warmed in the background: the port opens meanwhile, the workers start once a
+    # plain analysis's kernels are in numba's cache (so they load them instead of each compiling)
+    threading.Thread(target=_warm_kernels, args=(pool,), name="kernel-warm-up", daemon=True).start()
     base, note = link_base(settings.public_url, args.host, args.port)
     live = _start_live_viewer(app, base) if settings.live_viewer else None
     stop = threading.Event()
@@ -97,6 +99,42 @@ def serve(args: argparse.Namespace) -> int:
         if pool is not None:
             pool.shutdown()
     return 0
+
+
+def _warm_kernels(pool) -> None:  # type: ignore[no-untyped-def]
+    """``tipover warm-up`` in the API process, off its threads that serve requests: every
+    kernel loaded (or, on an empty numba cache, compiled and cached) before the first request
+    needs it (``POST /advice`` computes in this process), and the worker ``pool`` (None: none)
+    started as soon as a plain analysis's kernels are cached: on an empty cache one compile
+    instead of one per worker, and with a warm one (``make``, the Docker image) no wait.  A
+    failing warm-up is logged and still starts the pool."""
+    import logging
+    import time
+
+    log = logging.getLogger("tipover")
+    started = False
+
+    def start() -> None:
+        nonlocal started
+        if pool is not None and not started:
+            started = True
+            pool.start()
+
+    t0 = time.monotonic()
+    try:
+        from tipover.core.cli.warmup import warm_up as warm_kernels
+
+        report = warm_kernels(ready=start)
+        compiled = sum(c for _, c, _ in report.kernels.values())
+        print(
+            f"kernels ready in {time.monotonic() - t0:.1f} s ({compiled} signature(s) compiled, "
+            "the rest loaded from numba's cache)",
+            flush=True,
+        )
+    except Exception:
+        log.exception("warming up the kernels failed; they compile on first use")
+    finally:
+        start()
 
 
 def _exit_on_sigterm(signum: int, frame: object) -> None:

@@ -214,16 +214,22 @@ def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
     ]
 
 
+READY_AFTER = 2
+"""The first steps of :func:`steps` hold what an analysis worker needs (a plain analysis and the
+workers' own :func:`core.analysis.warm_up`): ``warm_up(ready=...)`` calls ``ready`` after them."""
+
+
 def warm_up(
     system: Any = None,
     params: Any = None,
     *,
-    until: str | None = None,
+    ready: Callable[[], None] | None = None,
     progress: Callable[[str, float], None] | None = None,
 ) -> WarmUpReport:
-    """Run :func:`steps` (the default system and its parameters when None); ``until``: stop
-    after the step of that name (e.g. ``"analyze"``: what a worker needs first); ``progress``
-    is called with each step's name and seconds.  Returns what was compiled and loaded."""
+    """Run :func:`steps` (the default system and its parameters when None).  ``ready`` is
+    called once the kernels of a plain analysis are in the cache (after :data:`READY_AFTER`
+    steps; e.g. to start worker processes that then load rather than compile them);
+    ``progress`` with each step's name and seconds.  Returns what was compiled and loaded."""
     from tipover.core.model.system import load_system
     from tipover.core.parameters.parameter_set import load_parameters
 
@@ -232,14 +238,14 @@ def warm_up(
     system = system if system is not None else load_system()
     params = params if params is not None else load_parameters(None, system)
     report.steps.append(("import and load the system", time.perf_counter() - t0))
-    for name, run in steps(system, params):
+    for i, (name, run) in enumerate(steps(system, params)):
         t0 = time.perf_counter()
         run()
         report.steps.append((name, time.perf_counter() - t0))
         if progress is not None:
             progress(name, report.steps[-1][1])
-        if name == until:
-            break
+        if i + 1 == READY_AFTER and ready is not None:
+            ready()
     counts, signatures = cache_counts(), kernel_signatures()
     report.kernels = {n: (*counts[n], len(signatures[n])) for n in counts}
     return report
