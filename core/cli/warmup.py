@@ -127,13 +127,16 @@ def _trajectory(system: Any, **extra: Any) -> Any:
 
 
 def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
-    """The warm-up's steps, each a real call of the engine on tiny inputs: the plain analysis
-    first (what the first ``tipover analyze`` and a service worker need), then every other kind
+    """The warm-up's steps, each a real call of the engine on tiny inputs: what the first
+    ``tipover analyze`` and a service worker need first (:data:`READY_AFTER`), then every other kind
     of input (payloads, a floor slope, a per-sample attitude, each platform path, parameter
     spreads), the advisor, identification and the workers' warm-up."""
     from tipover.core import analysis
     from tipover.core.advisor.advice import advise
     from tipover.core.advisor.margins import Margin
+    from tipover.core.advisor.payload import advise_payload
+    from tipover.core.advisor.slope import advise_slope
+    from tipover.core.advisor.speed import advise_speed
     from tipover.core.analysis import AnalysisOptions, analyze
     from tipover.core.mechanics.dynamics import base_wrench
     from tipover.core.model.payload import make_payload
@@ -173,9 +176,15 @@ def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
         q = np.array(traj.q)
         base_wrench(system, np.array(params.p_std), q, np.array(traj.qd), np.array(traj.qdd))
 
+    def analysis_advice() -> None:  # what the service computes with every analysis
+        advise_speed(system, params, traj, Margin())
+        advise_payload(system, params, traj, (0.0, 0.0, 0.0), Margin())
+        advise_slope(system, params, traj, Margin())
+
     return [
         ("analyze", lambda: analyze(system, params, traj, first)),
         ("workers' warm-up (core.analysis.warm_up)", lambda: analysis.warm_up(system)),
+        ("an analysis's advice (speed, payload, slope)", analysis_advice),
         (
             "analyze with a payload",
             lambda: analyze(system, params, traj, AnalysisOptions(payloads=(payload,))),
@@ -214,9 +223,10 @@ def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
     ]
 
 
-READY_AFTER = 2
-"""The first steps of :func:`steps` hold what an analysis worker needs (a plain analysis and the
-workers' own :func:`core.analysis.warm_up`): ``warm_up(ready=...)`` calls ``ready`` after them."""
+READY_AFTER = 3
+"""The first steps of :func:`steps` hold what an analysis worker needs (a plain analysis, the
+workers' own :func:`core.analysis.warm_up` and the advice the service computes with every
+analysis, ``app.analyses.compute.advice``): ``warm_up(ready=...)`` calls ``ready`` after them."""
 
 
 def warm_up(
