@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, TextIO
 
 if TYPE_CHECKING:
     from tipover.core.motion.chunks import ChunkSource
+    from tipover.core.motion.filtering import DerivativeOptions
     from tipover.core.parameters.parameter_set import ParameterSet
 
 DEFAULT_MEMORY_BUDGET = 1 << 30
@@ -135,7 +136,7 @@ def plan(args: argparse.Namespace, params: ParameterSet, joint_names: tuple[str,
     )
 
 
-def _derivatives(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+def _derivatives(args: argparse.Namespace) -> DerivativeOptions:
     from tipover.core.cli.arguments import derivative_options
 
     return derivative_options(args)

@@ -21,7 +21,7 @@ Low-pass filtering (``cutoff_hz``) is not local and does not stream.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,7 +92,7 @@ class StreamedSamples:
         """A problem was found: no more chunks come, the error is raised at the end."""
         return self._pending is not None
 
-    def chunks(self, on_piece: object = None) -> Iterator[Chunk]:
+    def chunks(self, on_piece: Callable[[int, int], None] | None = None) -> Iterator[Chunk]:
         """Chunks of ``chunk_rows`` rows (the last one shorter), in order."""
         H, size = HALO, self.chunk_rows
         buf: list[np.ndarray | None] = []
@@ -100,7 +100,7 @@ class StreamedSamples:
         for piece in self.source.pieces():
             self._check(piece)
             self.samples += piece.t.shape[0]
-            if callable(on_piece):
+            if on_piece is not None:
                 on_piece(self.samples, self.source.bytes_done(piece))
             if self.failed:
                 buf = []

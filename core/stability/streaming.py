@@ -10,8 +10,8 @@ and merges its summary figures (:class:`core.stability.summary.TimelineStats`). 
 timeline equal the in-memory ones: the same numbers per sample, extremes and intervals merged
 exactly.
 
-alpha_nom: a given value needs nothing; ``"first"`` reads the first chunk first (alpha of the
-first sample); ``"max"``, and ``"first"`` when the first sample already tips (the fall-back to
+alpha_nom: a given value needs nothing; ``"first"`` is the alpha of the first chunk's first
+sample; ``"max"``, and ``"first"`` when the first sample already tips (the fall-back to
 the most stable sample), need the largest alpha of the whole file before any alpha_hat: a
 first pass computes alpha over the whole file (twice the kernel time).
 
@@ -23,9 +23,13 @@ runs over the whole signal) and an MCAP output.
 from __future__ import annotations
 
 import os
+import queue
+import threading
+from collections import deque
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -43,6 +47,7 @@ from tipover.core.stability.mhs import EdgeMap, MHSTimeline, arm_timeline, edge_
 from tipover.core.stability.normalisation import Nominal, Normalisation, normalisation
 from tipover.core.stability.summary import TimelineStats, base_summary, msz1_assumption
 
+T = TypeVar("T")
 Progress = Callable[[int, int | None, str], None]
 """``progress(rows_done, rows_total or None, what)``: called after each piece read."""
 
@@ -148,7 +153,7 @@ def _stream(
     return stream, stream.chunks(report)
 
 
-def _normalisation(
+def _alpha_range(
     system: RobotSystem,
     params: ParameterSet,
     setup: _Setup,
@@ -156,24 +161,134 @@ def _normalisation(
     nominal: Nominal,
     args: tuple[int, DerivativeOptions, SampleLimits, Progress | None],
 ) -> Normalisation:
-    """alpha_nom as :func:`core.stability.normalisation.normalisation` picks it over the whole
-    file: from the first chunk when its first sample stands, else from a pass over all alpha."""
-    if not isinstance(nominal, str):
-        return normalisation(np.zeros(1), nominal)
-    if nominal == "first":
-        stream, chunks = _stream(source, *args, "first sample")
-        for c in chunks:
-            alpha0 = _kernel(system, params, setup, _chunk_trajectory(c, stream))[1].alpha[:1]
-            if alpha0[0] > 0:
-                return normalisation(alpha0, "first")
-            break
+    """alpha_nom as :func:`core.stability.normalisation.normalisation` picks it from the whole
+    file's alpha (first, largest, largest |alpha|): a pass over the file computing alpha only."""
     stream, chunks = _stream(source, *args, "alpha_nom pass")
     first, best, worst = np.nan, -np.inf, np.inf
-    for c in chunks:
-        alpha = _kernel(system, params, setup, _chunk_trajectory(c, stream))[1].alpha
-        first = alpha[0] if c.start == 0 else first
-        best, worst = max(best, float(alpha.max())), min(worst, float(alpha.min()))
+    with _Ahead(chunks) as ahead:
+        for c in ahead:
+            alpha = _kernel(system, params, setup, _chunk_trajectory(c, stream))[1].alpha
+            first = alpha[0] if c.start == 0 else first
+            best, worst = max(best, float(alpha.max())), min(worst, float(alpha.min()))
     return normalisation(np.array([first, best, worst]), nominal)  # first, max and max |alpha| as the file's
+
+
+@dataclass
+class _Pass:
+    """The outcome of the analysis pass: merged figures, the normalisation, msz1 (tilted floor)."""
+
+    stream: StreamedSamples
+    stats: TimelineStats
+    norm: Normalisation
+    msz1: dict[str, Any] | None
+
+
+def _analysis_pass(
+    system: RobotSystem,
+    params: ParameterSet,
+    setup: _Setup,
+    source: ChunkSource,
+    norm: Normalisation | None,
+    args: tuple[int, DerivativeOptions, SampleLimits, Progress | None],
+    out: str | os.PathLike[str] | None,
+) -> _Pass | None:
+    """Every chunk through the engine, its timeline to ``out``; ``norm`` None: alpha_nom from the
+    first sample ("first"), and None returned (nothing written) when that sample tips.  Reading
+    (with the derivatives) and writing run in threads of their own, a chunk or two ahead of and
+    behind the kernel."""
+    stream, chunks = _stream(source, *args, "analysis")
+    stats: TimelineStats | None = None
+    msz1: dict[str, Any] | None = None
+    writer = None if out is None else TimelineWriter(out)
+    written: deque[Future[None]] = deque()
+    done = False
+    with _Ahead(chunks) as ahead, ThreadPoolExecutor(1) as pool:
+        try:
+            for c in ahead:
+                traj = _chunk_trajectory(c, stream)
+                f, tl, lower, base = _kernel(system, params, setup, traj)
+                if norm is None:  # "first": the first chunk's first sample
+                    if not tl.alpha[0] > 0:
+                        return None
+                    norm = normalisation(tl.alpha[:1], "first")
+                alpha_hat = tl.alpha / norm.alpha_nom
+                weight = setup.em.total_weight + held_mass((), traj.t) * system.gravity
+                part = TimelineStats.of(
+                    system, c.t, c.q, tl.M, tl.alpha, alpha_hat, tl.critical, tl.margin_mm, weight
+                )
+                stats = part if stats is None else stats.merge(part)
+                if setup.g_b is not None:  # msz1 matters with a tilted gravity (as in analyze)
+                    m = msz1_sensitivity(system, params, traj, base, f, lower, norm.alpha_nom, setup.g_b)
+                    msz1 = m if msz1 is None else _merge_msz1(msz1, m)
+                if writer is not None:
+                    cols = timeline_columns(c.t, f, tl, alpha_hat, tl.margin_mm) | setup.floor.columns()
+                    written.append(pool.submit(writer.write, cols))
+                    if len(written) > 1:
+                        written.popleft().result()
+            while written:
+                written.popleft().result()
+            if writer is not None:
+                writer.close()
+            done = True
+        finally:
+            if not done:
+                for w in written:
+                    w.cancel()
+                pool.shutdown(wait=True)
+                if writer is not None:
+                    writer.abort()
+    assert stats is not None and norm is not None  # StreamedSamples raises for a file without samples
+    return _Pass(stream, stats, norm, msz1)
+
+
+class _Ahead(Generic[T]):
+    """An iterator run in a thread of its own, up to ``depth`` items ahead of its consumer; its
+    exception is raised in the consumer; leaving the ``with`` block stops it."""
+
+    def __init__(self, it: Iterator[T], depth: int = 2) -> None:
+        self._q: queue.Queue[tuple[str, Any]] = queue.Queue(depth)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(it,), daemon=True)
+        self._thread.start()
+
+    def _put(self, item: tuple[str, Any]) -> bool:
+        while not self._stop.is_set():
+            try:
+                self._q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _run(self, it: Iterator[T]) -> None:
+        try:
+            for x in it:
+                if not self._put(("item", x)):
+                    break
+            else:
+                self._put(("end", None))
+        except BaseException as err:  # handed to the consumer, raised there
+            self._put(("error", err))
+        finally:
+            close = getattr(it, "close", None)
+            if callable(close):
+                close()
+
+    def __iter__(self) -> Iterator[T]:
+        while True:
+            kind, x = self._q.get()
+            if kind == "end":
+                return
+            if kind == "error":
+                raise x
+            yield x
+
+    def __enter__(self) -> _Ahead[T]:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
 
 
 def analyze_stream(
@@ -204,52 +319,34 @@ def analyze_stream(
     )
     floor = resolve_floor(system, head, floor_slope_deg)
     setup = _Setup(floor, edge_map(system, params.arm_mass), floor.g_b)
-    norm = _normalisation(system, params, setup, source, nominal, args)
-    a_nom = norm.alpha_nom
-    stats: TimelineStats | None = None
-    msz1: dict[str, Any] | None = None
-    writer = None if out is None else TimelineWriter(out)
-    try:
-        stream, chunks = _stream(source, *args, "analysis")
-        for c in chunks:
-            traj = _chunk_trajectory(c, stream)
-            f, tl, lower, base = _kernel(system, params, setup, traj)
-            alpha_hat = tl.alpha / a_nom
-            weight = setup.em.total_weight + held_mass((), traj.t) * system.gravity
-            part = TimelineStats.of(
-                system, c.t, c.q, tl.M, tl.alpha, alpha_hat, tl.critical, tl.margin_mm, weight
-            )
-            stats = part if stats is None else stats.merge(part)
-            if setup.g_b is not None:  # msz1 matters with a tilted gravity (as in analyze)
-                m = msz1_sensitivity(system, params, traj, base, f, lower, a_nom, setup.g_b)
-                msz1 = m if msz1 is None else _merge_msz1(msz1, m)
-            if writer is not None:
-                writer.write(timeline_columns(c.t, f, tl, alpha_hat, tl.margin_mm) | floor.columns())
-    except BaseException:
-        if writer is not None:
-            writer.abort()
-        raise
-    if writer is not None:
-        writer.close()
-    assert stats is not None  # StreamedSamples raises for a file without samples
+    norm = None
+    if not isinstance(nominal, str):
+        norm = normalisation(np.zeros(1), nominal)
+    elif nominal == "max":
+        norm = _alpha_range(system, params, setup, source, nominal, args)
+    result = _analysis_pass(system, params, setup, source, norm, args, out)
+    if result is None:  # "first", and the first sample tips: the fall-back needs every alpha
+        norm = _alpha_range(system, params, setup, source, nominal, args)
+        result = _analysis_pass(system, params, setup, source, norm, args, out)
+    assert result is not None
     summary = base_summary(
         system,
         params,
-        stats,
-        norm,
+        result.stats,
+        result.norm,
         nominal,
         total_weight=setup.em.total_weight,
         max_payload_held_kg=0.0,
-        derived=stream.derived,
-        derivative_method=stream.derivative_method,
+        derived=result.stream.derived,
+        derivative_method=result.stream.derivative_method,
         warnings=list(floor.warnings),
     )
     if floor.summary() is not None:
         summary["floor"] = floor.summary()
-    if msz1 is not None:
-        summary["msz1"] = msz1
-        if msz1["assumed"]:
-            summary["assumptions"].append(msz1_assumption(msz1))
+    if result.msz1 is not None:
+        summary["msz1"] = result.msz1
+        if result.msz1["assumed"]:
+            summary["assumptions"].append(msz1_assumption(result.msz1))
     return summary
 
 
