@@ -13,7 +13,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 from setuptools.command.build_py import build_py
 
 ROOT = Path(__file__).resolve().parent
@@ -50,6 +50,19 @@ PACKAGE_DATA = {
         *(f"node_modules/{lib}/{name}" for lib, names in NPM_FILES.items() for name in names),
     ],
 }
+
+
+# The engine's hot loops in C (core/native/: the forward recursion once, in recursion.h), compiled
+# ahead so that no analysis waits for a JIT compiler; core/engine.py loads the library with ctypes
+# (no Python C API: the library's functions take plain pointers). -ffp-contract=off: no fused
+# multiply-add, so the AVX2 clone and the SSE2 one (target_clones) give the same bits.
+ENGINE = Extension(
+    "tipover.core._engine",
+    sources=["core/native/module.c", "core/native/wrench.c"],
+    depends=["core/native/recursion.h"],
+    extra_compile_args=["-O3", "-ffp-contract=off", "-fno-math-errno", "-Wno-psabi", "-std=gnu11"],
+    libraries=["m"],
+)
 
 
 def packages() -> list[str]:
@@ -105,5 +118,6 @@ setup(
     # only PACKAGE_DATA: MANIFEST.in says what the sdist holds (package.json, the lock), not the wheel
     include_package_data=False,
     package_data=PACKAGE_DATA,
+    ext_modules=[ENGINE],
     cmdclass={"build_py": BuildPy},
 )

@@ -63,26 +63,6 @@ def _alpha(M, inertia):  # pragma: no cover
 
 
 @numba.njit(parallel=True, cache=True, nogil=True)
-def mhs_kernel(f, H, c, inertia, mm_per_nm, M, alpha_i, alpha, crit, margin_mm):  # pragma: no cover
-    """f (N, 6) base wrench; H (m, 6); c (C, m) N m, C = 1 or N; inertia (m,); outputs M,
-    alpha_i (N, m), alpha (N,), crit (N,) 0-based, margin_mm (N,) = M of crit * mm_per_nm."""
-    N, m = M.shape
-    stride = 1 if c.shape[0] > 1 else 0
-    for k in numba.prange(N):
-        best, arg = np.inf, 0
-        for i in range(m):
-            v = c[k * stride, i]
-            for j in range(6):
-                v += f[k, j] * H[i, j]
-            a = _alpha(v, inertia[i])
-            M[k, i], alpha_i[k, i] = v, a
-            if a < best:
-                best, arg = a, i
-        alpha[k], crit[k] = best, arg
-        margin_mm[k] = M[k, arg] * mm_per_nm
-
-
-@numba.njit(parallel=True, cache=True, nogil=True)
 def band_kernel(M, sigma, inertia, alpha_nom, z, lo, hi, p_tip, worst):  # pragma: no cover
     """M, sigma (N, m) N m; inertia (m,); outputs lo, hi (N,) alpha_hat of M -+ z sigma,
     p_tip (N,) largest Phi(-M_i / sigma_i), worst (N,) its 0-based edge."""

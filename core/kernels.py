@@ -86,12 +86,6 @@ def _vec(x, k):  # pragma: no cover
 
 
 @numba.njit(inline="always", cache=True)
-def _pose(R, o):  # pragma: no cover
-    """The pose (R (3, 3), o (3,)) as a flat 12-tuple."""
-    return R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2], o[0], o[1], o[2]
-
-
-@numba.njit(inline="always", cache=True)
 def _add(a, b):  # pragma: no cover
     return a[0] + b[0], a[1] + b[1], a[2] + b[2]
 
@@ -99,11 +93,6 @@ def _add(a, b):  # pragma: no cover
 @numba.njit(inline="always", cache=True)
 def _scale(s, a):  # pragma: no cover
     return s * a[0], s * a[1], s * a[2]
-
-
-@numba.njit(inline="always", cache=True)
-def _div(a, s):  # pragma: no cover
-    return a[0] / s, a[1] / s, a[2] / s
 
 
 @numba.njit(inline="always", cache=True)
@@ -132,13 +121,6 @@ def _mat_vec(R, v):  # pragma: no cover
 def _mat_t_vec(R, v):  # pragma: no cover
     """R^T v."""
     return _mat_vec((R[0], R[3], R[6], R[1], R[4], R[7], R[2], R[5], R[8]), v)
-
-
-@numba.njit(inline="always", cache=True)
-def _first_moment(pose, c, m):  # pragma: no cover
-    """First moment of mass R c + m o (kg m) of a body of m kg, c = m times its COM in its
-    frame, whose frame has the pose (R, o)."""
-    return _add(_mat_vec(pose, c), _scale(m, _part(pose, 9)))
 
 
 # --- the forward recursion over the tree's joints ---------------------------------------------
@@ -242,50 +224,6 @@ def _body_step(
     if keep[i]:
         _keep(st, i, motion, pose)
     return motion + pose
-
-
-# --- base wrench ---------------------------------------------------------------------------------
-@numba.njit(inline="always", cache=True)
-def _link_wrench(P, i, motion):  # pragma: no cover
-    """Inertial force F (N) and moment M (N m) of link i about its origin, in S_i, as (F, M)
-    (Khalil's form, linear in its parameters P[i] = Jxx Jxy Jxz Jyy Jyz Jzz msx msy msz m)."""
-    w, dw, dv = _part(motion, 0), _part(motion, 3), _part(motion, 6)
-    J = (P[i, 0], P[i, 1], P[i, 2], P[i, 1], P[i, 3], P[i, 4], P[i, 2], P[i, 4], P[i, 5])
-    s = (P[i, 6], P[i, 7], P[i, 8])
-    F = _add(_add(_scale(P[i, 9], dv), _cross(dw, s)), _cross(w, _cross(w, s)))
-    M = _add(_add(_mat_vec(J, dw), _cross(w, _mat_vec(J, w))), _cross(s, dv))
-    return F[0], F[1], F[2], M[0], M[1], M[2]
-
-
-@numba.njit(parallel=True, cache=True, nogil=True)
-def wrench_kernel(
-    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, P, w0, dw0, dv0, out
-):  # pragma: no cover
-    """q, qd, qdd (N, n) coordinates (rad or m, per s, per s^2); the tree (nb bodies, as
-    :attr:`core.model.tree.KinematicTree.kernel_arrays`); P (nb, 10) standard parameters in
-    the kernels' frames (:meth:`core.model.tree.KinematicTree.kernel_params`);
-    w0, dw0, dv0 (B, 3) motion of S_0 (B = 1 or N; dv0 with -g); out (N, 6):
-    f_base_0 = sum_i X_0_i w_i."""
-    N = q.shape[0]
-    nb = parent.shape[0]
-    stride = 1 if w0.shape[0] > 1 else 0  # base motion per sample, or one row for all
-    for c in numba.prange((N + CHUNK - 1) // CHUNK):
-        st = np.empty((nb, 21))
-        for k in range(c * CHUNK, min(N, (c + 1) * CHUNK)):
-            motion0 = _vec(w0, k * stride) + _vec(dw0, k * stride) + _vec(dv0, k * stride)
-            motion, pose = motion0, _POSE_0
-            f = mu = (0.0, 0.0, 0.0)
-            for i in range(nb):
-                state = _body_step(
-                    k, i, q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, keep, st, motion, pose, motion0
-                )
-                motion, pose = state[:9], state[9:]
-                wrench = _link_wrench(P, i, motion)
-                g = _mat_vec(pose, _part(wrench, 0))  # to S_0: f += R F ; mu += R M + o x (R F)
-                f = _add(f, g)
-                mu = _add(mu, _add(_mat_vec(pose, _part(wrench, 3)), _cross(_part(pose, 9), g)))
-            out[k, 0], out[k, 1], out[k, 2] = f
-            out[k, 3], out[k, 4], out[k, 5] = mu
 
 
 # --- variance of the edge moments ------------------------------------------------------------------
@@ -436,43 +374,3 @@ def variance_kernel(
             _project(KT, g, z)
             for hh in range(h + 1):
                 _gram_variances(z, hh * m, m, Lam, gram, out, k - h + hh)
-
-
-# --- centre of mass --------------------------------------------------------------------------------
-@numba.njit(parallel=True, cache=True, nogil=True)
-def com_kernel(
-    q, parent, kind, coord, mult, off, Rp, pp, keep, tool, ms, mass, R_t_e, p_t_e, pay_first_e, pay_mass,
-    low_first_b, low_mass, R_b_0, p_b_0, com,
-):  # fmt: skip  # pragma: no cover
-    """Centre of mass of the whole system in S_b, com (N, 3) m.  q (N, n) coordinates; the tree
-    as in :func:`wrench_kernel`, tool the body holding the payload site S_e, (R_t_e (3, 3),
-    p_t_e (3,) m) S_e in it; ms (nb, 3) kg m, mass (nb,) kg per body; pay_first_e (P, 3) kg m =
-    sum of held m_p c_p in S_e, pay_mass (P,) kg, P = 1 or N; low_first_b (3,) kg m and
-    low_mass kg the platform's bodies; (R_b_0, p_b_0) the pose of S_0 in S_b."""
-    N = q.shape[0]
-    n = parent.shape[0]
-    ps = 1 if pay_mass.shape[0] > 1 else 0
-    T_t_e, T_b_0 = _pose(R_t_e, p_t_e), _pose(R_b_0, p_b_0)
-    lower = (low_first_b[0], low_first_b[1], low_first_b[2])
-    m_bodies = 0.0
-    for i in range(n):
-        m_bodies += mass[i]
-    still = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # poses only: no motion is walked
-    for c in numba.prange((N + CHUNK - 1) // CHUNK):
-        st = np.empty((n, 21))
-        for k in range(c * CHUNK, min(N, (c + 1) * CHUNK)):
-            motion, pose, pose_e, s = still, _POSE_0, _POSE_0, (0.0, 0.0, 0.0)
-            for i in range(n):  # first moment of mass of the bodies in S_0
-                motion, pose = _from_parent(st, parent, i, motion, pose, still)
-                pose = _pose_step(pose, _joint_at(k, i, q, kind, coord, mult, off, Rp, pp))
-                if keep[i]:
-                    _keep(st, i, motion, pose)
-                if i == tool:
-                    pose_e = pose
-                s = _add(s, _first_moment(pose, _vec(ms, i), mass[i]))
-            # held payloads: sum m_p (R_0_e c_p + o_0_e), R_0_e = R_0_t R_t_e, o_0_e = o_0_t + R_0_t p_t_e
-            mp = pay_mass[k * ps]
-            s = _add(s, _first_moment(pose_e, _first_moment(T_t_e, _vec(pay_first_e, k * ps), mp), mp))
-            m_arm = mp + m_bodies
-            pc = _div(_add(_first_moment(T_b_0, s, m_arm), lower), m_arm + low_mass)
-            com[k, 0], com[k, 1], com[k, 2] = pc

@@ -52,8 +52,7 @@ import numpy as np
 
 from tipover.core.edge_kernels import criteria_kernel
 from tipover.core.frames import wrench_transform
-from tipover.core.kernels import com_kernel
-from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.dynamics import base_wrench, compiled_com_b
 from tipover.core.mechanics.kinematics import forward_kinematics
 from tipover.core.mechanics.payload_wrench import payload_wrench
 from tipover.core.mechanics.platform_motion import base_motion, lower_body_accelerations, platform_motion
@@ -229,20 +228,12 @@ def criteria_timeline(
             h = pl.mass * pl.held(traj.t)
             pay_mass += h
             pay_first += h[:, None] * np.array(pl.com_e)
-    tree = system.tree
     out = CriteriaTimeline(
         traj.t, np.empty((N, 3)), np.empty((N, 2)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64),
         np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64),
     )  # fmt: skip
     c = np.ascontiguousarray
-    P = tree.kernel_params(params.p_std)
-    R_t_e, p_t_e = tree.kernel_tool
-    com_kernel(
-        c(traj.q, dtype=np.float64), *tree.kernel_arrays, tree.tool_body, c(P[:, 6:9]), c(P[:, 9]),
-        c(R_t_e), c(p_t_e), pay_first, pay_mass,
-        system.body_mass @ system.body_com_b if len(system.body_mass) else np.zeros(3), system.lower_mass,
-        c(system.R_b_0), c(system.p_b_0, dtype=np.float64), out.com_b,
-    )  # fmt: skip
+    out.com_b[:] = compiled_com_b(system, params.p_std, traj.q, pay_first, pay_mass)
     criteria_kernel(
         out.com_b, c(f, dtype=np.float64), c(wrench_transform(system.R_b_0, system.p_b_0)), c(F_low),
         c(N_low), c(system.polygon_b), c(system.edge_unit_b), out.zmp_b, out.zmp_distance, out.fa_theta,

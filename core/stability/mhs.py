@@ -20,9 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tipover.core.edge_kernels import mhs_kernel
 from tipover.core.frames import wrench_transform
-from tipover.core.mechanics.dynamics import base_wrench
+from tipover.core.mechanics.dynamics import EdgeOutputs, EdgeRows, edge_outputs, wrench_mhs
 from tipover.core.mechanics.kinematics import BaseMotion
 from tipover.core.model.system import RobotSystem
 
@@ -107,32 +106,28 @@ class MHSTimeline:
     margin_mm: np.ndarray
 
 
+def edge_rows(em: EdgeMap, lower: np.ndarray | None = None) -> EdgeRows:
+    """The compiled kernel's edge rows for ``em``: lower (N, m) lower-body moments or None (the
+    standing ones in ``em``)."""
+    c = np.atleast_2d(em.c if lower is None else lower)
+    return EdgeRows(em.H, c, em.inertia, 1000.0 / em.total_weight)
+
+
+def _timeline(out: EdgeOutputs) -> MHSTimeline:
+    return MHSTimeline(out.M, out.alpha_i, out.alpha, out.critical, out.margin_mm)
+
+
 def mhs_timeline(em: EdgeMap, f_base_0: np.ndarray, lower: np.ndarray | None = None) -> MHSTimeline:
     """Edge moments and MHS in one compiled pass: the same numbers as :func:`edge_moments`
     followed by :func:`mhs`, plus the margin of the critical edge in mm (M / total weight)
-    (:func:`core.edge_kernels.mhs_kernel`).
+    (:func:`core.mechanics.dynamics.edge_outputs`).
 
     f_base_0 : (N, 6) base wrench in S_0; lower : (N, m) lower-body moments or None.
     """
-    f = np.ascontiguousarray(f_base_0, dtype=np.float64)
-    N, m = f.shape[0], em.H.shape[0]
-    c = np.ascontiguousarray(np.atleast_2d(em.c if lower is None else lower), dtype=np.float64)
-    if c.shape not in ((1, m), (N, m)):
-        raise ValueError(f"expected `lower` of shape ({N}, {m}), got {c.shape}")
-    out = MHSTimeline(np.empty((N, m)), np.empty((N, m)), np.empty(N), np.empty(N, np.int64), np.empty(N))
-    mhs_kernel(
-        f,
-        np.ascontiguousarray(em.H),
-        c,
-        np.ascontiguousarray(em.inertia),
-        1000.0 / em.total_weight,
-        out.M,
-        out.alpha_i,
-        out.alpha,
-        out.critical,
-        out.margin_mm,
-    )
-    return out
+    N, m = np.shape(f_base_0)[0], em.H.shape[0]
+    if lower is not None and np.shape(np.atleast_2d(lower)) not in ((1, m), (N, m)):
+        raise ValueError(f"expected `lower` of shape ({N}, {m}), got {np.shape(lower)}")
+    return _timeline(edge_outputs(f_base_0, edge_rows(em, lower)))
 
 
 def arm_timeline(
@@ -147,11 +142,15 @@ def arm_timeline(
     *,
     g_b: np.ndarray | None = None,
 ) -> tuple[np.ndarray, MHSTimeline]:
-    """The arm's base wrench f_base_0 (N, 6) (N, N m, S_0) and its MHS timeline, without payloads:
-    :func:`core.mechanics.dynamics.base_wrench` followed by :func:`mhs_timeline` (arguments as
-    theirs)."""
-    f = base_wrench(system, p_std, q, qd, qdd, base, g_b=g_b)
-    return f, mhs_timeline(em, f, lower)
+    """The arm's base wrench f_base_0 (N, 6) (N, N m, S_0) and its MHS timeline, without payloads,
+    in one pass of the compiled kernel (:func:`core.mechanics.dynamics.wrench_mhs`; arguments as
+    :func:`core.mechanics.dynamics.base_wrench` and :func:`mhs_timeline`)."""
+    N, m = np.shape(q)[0], em.H.shape[0]
+    if lower is not None and np.shape(np.atleast_2d(lower)) not in ((1, m), (N, m)):
+        raise ValueError(f"expected `lower` of shape ({N}, {m}), got {np.shape(lower)}")
+    f, out = wrench_mhs(system, p_std, q, qd, qdd, base, g_b=g_b, edges=edge_rows(em, lower))
+    assert out is not None
+    return f, _timeline(out)
 
 
 def unstable_intervals(t: np.ndarray, alpha: np.ndarray, critical: np.ndarray) -> list[dict[str, object]]:

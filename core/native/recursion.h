@@ -1,0 +1,261 @@
+/* The forward recursion over the kinematic tree, written once and inlined into every compiled
+ * kernel of the engine (wrench.c: the fused base wrench + MHS and the centre of mass;
+ * variance.c: the edge moments' variance).  setup.py compiles them into one shared library,
+ * tipover/core/_engine*.so, which core/engine.py loads with ctypes.
+ *
+ * Samples are processed VL at a time, one sample per lane of a GCC vector (vector_size), so
+ * every operation of the recursion is one SIMD instruction for VL samples (AVX2 where the CPU
+ * has it, through target_clones; SSE2 otherwise).  Each lane computes exactly what the scalar
+ * recursion computes, in the same order, with no contraction into FMA (-ffp-contract=off,
+ * setup.py): the results do not depend on the lane, the block, the thread split or the CPU.
+ *
+ * Frames and conventions as core/model/tree.py (KinematicTree.kernel_arrays, kernel_params): a
+ * body's joint is A = R_pl RotZ(q) (revolute) or A = R_pl with p = p_pl + q R_pl z (prismatic);
+ * a pose (R_0_i row-major, o_0_i) in S_0 (m); a motion (w, dw, dv) in the body frame (rad/s,
+ * rad/s^2, m/s^2, dv including -g); P[i] = Jxx Jxy Jxz Jyy Jyz Jzz msx msy msz m in the
+ * kernels' frame of body i (J about the frame origin).
+ */
+#ifndef TIPOVER_RECURSION_H
+#define TIPOVER_RECURSION_H
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef VL
+#define VL 4
+#endif
+typedef double vd __attribute__((vector_size(VL * 8)));
+typedef int64_t vi __attribute__((vector_size(VL * 8)));
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define CLONES
+#endif
+
+/* x in every lane (x - 0 is x for every x, -0 included; 0 + -0 would be +0) */
+static inline __attribute__((always_inline)) vd splat(double x) { return x - (vd){0}; }
+
+static inline __attribute__((always_inline)) vd select_v(vi mask, vd a, vd b) {
+    return (vd)(((vi)a & mask) | ((vi)b & ~mask));
+}
+
+/* sin/cos of one angle per lane from one range reduction (Cephes sin.c, S. L. Moshier):
+ * Cody-Waite reduction by pi/4 in three parts, minimax polynomials on [-pi/4, pi/4]; within
+ * 1 ulp of libm for |x| < 1e5 (callers use libm beyond, and for NaN). */
+static const double S0 = 1.58962301576546568060e-10, S1 = -2.50507477628578072866e-8,
+                    S2 = 2.75573136213857245213e-6, S3 = -1.98412698295895385996e-4,
+                    S4 = 8.33333333332211858878e-3, S5 = -1.66666666666666307295e-1;
+static const double C0 = -1.13585365213876817300e-11, C1 = 2.08757008419747316778e-9,
+                    C2 = -2.75573141792967388112e-7, C3 = 2.48015872888517045348e-5,
+                    C4 = -1.38888888888730564116e-3, C5 = 4.16666666666665929218e-2;
+static const double DP1 = 7.85398125648498535156e-1, DP2 = 3.77489470793079817668e-8,
+                    DP3 = 2.69515142907905952645e-15;
+
+static inline __attribute__((always_inline)) void sincos_v(vd x, vd *s_out, vd *c_out) {
+    vd ax = (vd)((vi)x & ~(vi)splat(-0.0));
+    vi j = __builtin_convertvector(ax * 1.27323954473516268615, vi); /* 4/pi, truncated */
+    j += j & 1;
+    vd y = __builtin_convertvector(j, vd);
+    vd z = ((ax - y * DP1) - y * DP2) - y * DP3;
+    vd zz = z * z;
+    vd qs = ((((S0 * zz + S1) * zz + S2) * zz + S3) * zz + S4) * zz + S5;
+    vd qc = ((((C0 * zz + C1) * zz + C2) * zz + C3) * zz + C4) * zz + C5;
+    vd ps = z + z * zz * qs;
+    vd pc = 1.0 - 0.5 * zz + zz * zz * qc;
+    vi swap = (j & 2) != 0; /* octant 2 or 6 */
+    vd s = select_v(swap, pc, ps), c = select_v(swap, ps, pc);
+    s = select_v((j & 4) != 0, -s, s);       /* octants 4, 6 */
+    c = select_v(((j + 2) & 4) != 0, -c, c); /* octants 2, 4 */
+    *s_out = select_v(x < 0, -s, s);
+    *c_out = c;
+}
+
+/* The constant placement R_pl of a body's joint (row-major), and how it acts: a signed
+ * permutation (the common case: MDH alpha of 0 or +-90 deg, URDF rpy of quarter turns) costs
+ * no multiplication; any other rotation the 3 x 3 product. */
+typedef struct {
+    const double *R;
+    int perm;          /* 1: R is a signed permutation */
+    int col_of_row[3]; /* R[r][col_of_row[r]] = sign_row[r], other entries 0 */
+    int row_of_col[3]; /* R[row_of_col[j]][j] = sign_col[j] */
+    double sign_row[3], sign_col[3];
+} placement;
+
+/* entries within this of 0 or +-1 are taken as exactly that: cos(pi/2) = 6.1e-17 in a
+ * quarter turn written as an angle (MDH alpha, URDF rpy) is rounding, not geometry */
+#define QUARTER_TOL 1e-15
+
+static void placement_form(const double *R, placement *out) {
+    out->R = R;
+    out->perm = 1;
+    for (int r = 0; r < 3; r++) {
+        int nz = 0;
+        for (int j = 0; j < 3; j++) {
+            double x = R[3 * r + j];
+            if (fabs(fabs(x) - 1.0) <= QUARTER_TOL) {
+                double sg = x > 0 ? 1.0 : -1.0;
+                out->col_of_row[r] = j, out->sign_row[r] = sg, nz++;
+                out->row_of_col[j] = r, out->sign_col[j] = sg;
+            } else if (fabs(x) > QUARTER_TOL) {
+                nz = 9;
+            }
+        }
+        if (nz != 1) out->perm = 0;
+    }
+}
+
+/* R^T v and R v for the placement */
+static inline __attribute__((always_inline)) void place_t(const placement *pl, const vd *v, vd *out) {
+    if (pl->perm) {
+        vd x = pl->sign_col[0] * v[pl->row_of_col[0]], y = pl->sign_col[1] * v[pl->row_of_col[1]],
+           z = pl->sign_col[2] * v[pl->row_of_col[2]];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    }
+    const double *R = pl->R;
+    vd x = (R[0] * v[0] + R[3] * v[1]) + R[6] * v[2], y = (R[1] * v[0] + R[4] * v[1]) + R[7] * v[2],
+       z = (R[2] * v[0] + R[5] * v[1]) + R[8] * v[2];
+    out[0] = x, out[1] = y, out[2] = z;
+}
+
+static inline __attribute__((always_inline)) void place(const placement *pl, const vd *v, vd *out) {
+    if (pl->perm) {
+        vd x = pl->sign_row[0] * v[pl->col_of_row[0]], y = pl->sign_row[1] * v[pl->col_of_row[1]],
+           z = pl->sign_row[2] * v[pl->col_of_row[2]];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    }
+    const double *R = pl->R;
+    vd x = (R[0] * v[0] + R[1] * v[1]) + R[2] * v[2], y = (R[3] * v[0] + R[4] * v[1]) + R[5] * v[2],
+       z = (R[6] * v[0] + R[7] * v[1]) + R[8] * v[2];
+    out[0] = x, out[1] = y, out[2] = z;
+}
+
+/* A^T v and A v for the joint A = R_pl RotZ(x) (revolute: s, c = sin x, cos x) or A = R_pl */
+static inline __attribute__((always_inline)) void joint_t(const placement *pl, int64_t kind, vd s, vd c,
+                                                         const vd *v, vd *out) {
+    vd u[3];
+    place_t(pl, v, u);
+    if (kind == 0) {
+        vd x = c * u[0] + s * u[1], y = c * u[1] - s * u[0];
+        out[0] = x, out[1] = y, out[2] = u[2];
+    } else {
+        out[0] = u[0], out[1] = u[1], out[2] = u[2];
+    }
+}
+
+static inline __attribute__((always_inline)) void joint_apply(const placement *pl, int64_t kind, vd s, vd c,
+                                                             const vd *v, vd *out) {
+    if (kind == 0) {
+        vd u[3] = {c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]};
+        place(pl, u, out);
+    } else {
+        place(pl, v, out);
+    }
+}
+
+static inline __attribute__((always_inline)) void cross3(const vd *a, const vd *b, vd *out) {
+    vd x = a[1] * b[2] - a[2] * b[1], y = a[2] * b[0] - a[0] * b[2], z = a[0] * b[1] - a[1] * b[0];
+    out[0] = x, out[1] = y, out[2] = z;
+}
+
+/* One body's lanes in the recursion: the joint (s, c, its translation p in the parent's frame,
+ * m), the motion (w, dw, dv) in the body frame, the pose (R_0_i rows, o_0_i) in S_0, and the
+ * wrench (f, n) the body and its subtree exert, about its origin in its frame. */
+typedef struct {
+    vd s, c, p[3];
+    vd w[3], dw[3], dv[3];
+    vd R[9], o[3];
+    vd f[3], n[3];
+} body;
+
+/* The joint of body i for the block's lanes: x = mult q + off (rad or m), its rate and
+ * acceleration; s, c = sin x, cos x (revolute; libm where |x| >= 1e5 or x is NaN) and the
+ * translation p = p_pl (+ x R_pl z, prismatic), m. */
+static inline __attribute__((always_inline)) void joint_lanes(const double *q, const double *qd,
+                                                             const double *qdd, int64_t n, int64_t k0,
+                                                             int64_t nl, int64_t cj, double mult, double off,
+                                                             int64_t kind, const double *Rp, const double *pp,
+                                                             body *b, vd *v, vd *a) {
+    vd xq = {0}, xv = {0}, xa = {0};
+    for (int64_t l = 0; l < nl; l++) {
+        int64_t r = (k0 + l) * n + cj;
+        xq[l] = q[r];
+        if (qd) xv[l] = qd[r], xa[l] = qdd[r];
+    }
+    vd x = mult * xq + off;
+    *v = mult * xv;
+    *a = mult * xa;
+    if (kind == 0) {
+        sincos_v(x, &b->s, &b->c);
+        vi big = ~((vd)((vi)x & ~(vi)splat(-0.0)) < 1.0e5); /* NaN too */
+        int any = 0;
+        for (int l = 0; l < VL; l++) any |= (int)(big[l] != 0);
+        if (any)
+            for (int l = 0; l < VL; l++)
+                if (big[l]) b->s[l] = sin(x[l]), b->c[l] = cos(x[l]);
+        for (int r = 0; r < 3; r++) b->p[r] = splat(pp[r]);
+    } else {
+        b->s = splat(0.0), b->c = splat(1.0);
+        for (int r = 0; r < 3; r++) b->p[r] = pp[r] + x * Rp[3 * r + 2];
+    }
+}
+
+/* The forward recursion's motion step: body b's motion from its parent's (w, dw, dv) for the
+ * joint rate qd and acceleration qdd: dv_i = A^T (dv + dw x p + w x (w x p)); revolute
+ * w_i = A^T w + qd z, dw_i = A^T dw + (A^T w) x qd z + qdd z; prismatic w_i = A^T w,
+ * dw_i = A^T dw, dv_i += 2 w_i x qd z + qdd z. */
+static inline __attribute__((always_inline)) void motion_step(const vd *w, const vd *dw, const vd *dv,
+                                                             const placement *pl, int64_t kind, body *b, vd qd,
+                                                             vd qdd) {
+    vd t1[3], wp[3], t2[3], sum[3], acc[3], t[3], bb[3];
+    cross3(dw, b->p, t1);
+    cross3(w, b->p, wp);
+    cross3(w, wp, t2);
+    for (int r = 0; r < 3; r++) sum[r] = (dv[r] + t1[r]) + t2[r];
+    joint_t(pl, kind, b->s, b->c, sum, acc);
+    joint_t(pl, kind, b->s, b->c, w, t);
+    joint_t(pl, kind, b->s, b->c, dw, bb);
+    if (kind == 0) {
+        b->w[0] = t[0], b->w[1] = t[1], b->w[2] = t[2] + qd;
+        b->dw[0] = bb[0] + t[1] * qd, b->dw[1] = bb[1] - t[0] * qd, b->dw[2] = bb[2] + qdd;
+        b->dv[0] = acc[0], b->dv[1] = acc[1], b->dv[2] = acc[2];
+    } else {
+        for (int r = 0; r < 3; r++) b->w[r] = t[r], b->dw[r] = bb[r];
+        b->dv[0] = acc[0] + 2.0 * t[1] * qd, b->dv[1] = acc[1] - 2.0 * t[0] * qd;
+        b->dv[2] = acc[2] + qdd;
+    }
+}
+
+/* The forward recursion's pose step: R_0_i = R_0_parent A (each row through A^T),
+ * o_0_i = o_0_parent + R_0_parent p.  R (9) rows, o (3) of the parent. */
+static inline __attribute__((always_inline)) void pose_step(const vd *R, const vd *o, const placement *pl,
+                                                           int64_t kind, body *b) {
+    for (int r = 0; r < 3; r++) joint_t(pl, kind, b->s, b->c, R + 3 * r, b->R + 3 * r);
+    for (int r = 0; r < 3; r++) b->o[r] = o[r] + ((R[3 * r] * b->p[0] + R[3 * r + 1] * b->p[1]) + R[3 * r + 2] * b->p[2]);
+}
+
+/* The link's inertial wrench about its origin in its frame (Khalil's form, linear in
+ * P = Jxx Jxy Jxz Jyy Jyz Jzz msx msy msz m): F = m dv + dw x ms + w x (w x ms),
+ * M = J dw + w x (J w) + ms x dv. */
+static inline __attribute__((always_inline)) void link_wrench(const double *P, body *b) {
+    vd sv[3] = {splat(P[6]), splat(P[7]), splat(P[8])};
+    vd t1[3], ws[3], t2[3], Jw[3], t3[3], t4[3];
+    cross3(b->dw, sv, t1);
+    cross3(b->w, sv, ws);
+    cross3(b->w, ws, t2);
+    for (int r = 0; r < 3; r++) b->f[r] = (P[9] * b->dv[r] + t1[r]) + t2[r];
+    const vd *w = b->w, *dw = b->dw;
+    vd Jdw[3] = {(P[0] * dw[0] + P[1] * dw[1]) + P[2] * dw[2], (P[1] * dw[0] + P[3] * dw[1]) + P[4] * dw[2],
+                 (P[2] * dw[0] + P[4] * dw[1]) + P[5] * dw[2]};
+    Jw[0] = (P[0] * w[0] + P[1] * w[1]) + P[2] * w[2];
+    Jw[1] = (P[1] * w[0] + P[3] * w[1]) + P[4] * w[2];
+    Jw[2] = (P[2] * w[0] + P[4] * w[1]) + P[5] * w[2];
+    cross3(w, Jw, t3);
+    cross3(sv, b->dv, t4);
+    for (int r = 0; r < 3; r++) b->n[r] = (Jdw[r] + t3[r]) + t4[r];
+}
+
+#endif
