@@ -40,6 +40,12 @@ class Settings(BaseSettings):
         4 * 2**20, gt=0, description="JSON bodies (systems, parameter sets, reviews …): larger get 413"
     )
     max_samples: int = Field(2_000_000, gt=0)
+    stream_memory_budget: int = Field(
+        1 << 30,
+        gt=0,
+        description="bytes: an analysis whose CSV or Parquet trajectory would need more in memory "
+        "(estimated from its samples) is analysed in chunks from the stored upload (docs/streaming.md)",
+    )
     analysis_timeout_s: float = Field(600.0, gt=0)
     lease_s: float = Field(30.0, gt=0, description="a running job whose lease expires is retried")
     max_attempts: int = Field(3, ge=1)

@@ -182,10 +182,14 @@ def run_analysis(
     max_attempts: int,
     timeout_s: float,
     on_timeout: Callable[[], None] | None = None,
+    stream_budget: int = 1 << 30,
 ) -> str:
     """Compute a claimed analysis and store the outcome; returns the final status (``lost``
-    when the job is no longer ours: its lease went to another worker, or it timed out)."""
+    when the job is no longer ours: its lease went to another worker, or it timed out).
+    A CSV or Parquet trajectory estimated above ``stream_budget`` bytes in memory is analysed
+    in chunks from its stored upload (:mod:`app.worker.streamed`)."""
     from tipover.app.analyses.compute import compute
+    from tipover.app.worker.streamed import compute_streamed, stream_source
 
     with db.session() as s:
         a = s.get(Analysis, analysis_id)
@@ -201,18 +205,34 @@ def run_analysis(
         assert traj is not None
         sysrev = s.get(SystemRevision, a.system_revision_id)
         prev = s.get(ParameterSetRevision, a.parameter_set_revision_id)
+        options = dict(a.options or {})
+        try:  # a log too large for memory: analysed in chunks from the stored upload
+            source = stream_source(s, traj, sysrev, prev, options, stream_budget)
+        except Exception as exc:  # the engine refused the file's header: the in-memory path says it
+            log.info("analysis %s: not streamed (%s)", analysis_id, exc)
+            source = None
+        arrays = b""
         try:  # the parsed arrays, not the uploaded file (as large again, and never needed here)
-            arrays = blobs.get(s, traj.arrays_key)
+            if source is None:
+                arrays = blobs.get(s, traj.arrays_key)
         except StorageError as exc:  # the data directory lost a file: say so, do not retry
             log.error("analysis %s: %s", analysis_id, exc)
             err = {"message": f"the trajectory's stored arrays cannot be read: {exc}"}
             ok = _finish(db, analysis_id, worker_id, {"status": "failed", "error": err}, None)
             return "failed" if ok else "lost"
-        inputs = (traj, arrays, sysrev, prev, dict(a.options or {}))
     t0 = time.perf_counter()
     with _Lease(db, analysis_id, worker_id, lease_s, timeout_s, on_timeout) as lease:
         try:
-            outcome = compute(*inputs, timeout_s=timeout_s, progress=lambda p: setattr(lease, "progress", p))
+
+            def progress(p: float) -> None:
+                lease.progress = p
+
+            if source is not None:
+                outcome = compute_streamed(
+                    source, traj, sysrev, prev, options, timeout_s=timeout_s, progress=progress
+                )
+            else:
+                outcome = compute(traj, arrays, sysrev, prev, options, timeout_s=timeout_s, progress=progress)
         except Exception as exc:  # the engine refused the input or failed: record it, never crash
             err = getattr(exc, "to_dict", None)
             error = err() if callable(err) else {"message": f"{type(exc).__name__}: {exc}"}
@@ -242,6 +262,7 @@ def run_job(
         max_attempts=settings.max_attempts,
         timeout_s=settings.analysis_timeout_s,
         on_timeout=on_timeout,
+        stream_budget=settings.stream_memory_budget,
     )
 
 

@@ -193,13 +193,19 @@ class ChunkSource:
 
 
 def open_chunks(
-    path: str | os.PathLike[str], *, joint_names: tuple[str, ...], source: str | None = None
+    path: str | os.PathLike[str],
+    *,
+    joint_names: tuple[str, ...],
+    source: str | None = None,
+    kind: str | None = None,
 ) -> ChunkSource:
     """Open a ``.csv`` or ``.parquet`` trajectory file for :meth:`ChunkSource.pieces`: its header
-    (CSV) or schema (Parquet) checked, no data read yet.  joint_names : the system's n names."""
+    (CSV) or schema (Parquet) checked, no data read yet.  joint_names : the system's n names;
+    source : the label in errors (default the file name); kind : ``"csv"`` or ``"parquet"``
+    (default: from the suffix)."""
     path = Path(path)
     label = source or path.name
-    suffix = path.suffix.lower()
+    suffix = f".{kind}" if kind else path.suffix.lower()
     try:
         size = path.stat().st_size
     except FileNotFoundError:

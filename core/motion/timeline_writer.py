@@ -29,9 +29,11 @@ _CSV_ROWS = 65536
 
 
 class TimelineWriter:
-    """Append timeline chunks (name -> (n,) columns, the same names every time) to ``path``."""
+    """Append timeline chunks (name -> (n,) columns, the same names every time) to ``path``;
+    ``compression``: the Parquet codec (zstd as :func:`core.motion.writers.write_timeline`)."""
 
-    def __init__(self, path: str | os.PathLike[str]) -> None:
+    def __init__(self, path: str | os.PathLike[str], compression: str = "zstd") -> None:
+        self.compression = compression
         self.path = Path(path)
         self.suffix = self.path.suffix.lower()
         if self.suffix not in TIMELINE_SUFFIXES:
@@ -62,7 +64,7 @@ class TimelineWriter:
         if self.suffix == ".parquet":
             if self._parquet is None:
                 self._parquet = pq.ParquetWriter(
-                    self.tmp, table.schema, compression="zstd", use_dictionary=False
+                    self.tmp, table.schema, compression=self.compression, use_dictionary=False
                 )
             self._parquet.write_table(table)
             return
