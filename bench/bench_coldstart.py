@@ -142,6 +142,9 @@ def serving(
         except subprocess.TimeoutExpired:
             server.kill()
         log.close()
+        keep = DEFAULT_VENV.parent / "logs"  # the server's log of each run, for a look afterwards
+        keep.mkdir(parents=True, exist_ok=True)
+        shutil.copy(data / "server.log", keep / f"{data.parent.name}-{data.name}.log")
 
 
 def service_run(venv: Path, body: bytes, data: Path, cache: Path) -> dict[str, float]:
@@ -208,8 +211,7 @@ def main() -> None:
                 f"serve, empty cache: {n}": v
                 for n, v in service_run(a.venv, body, scratch / "data-cold", scratch / "cache-s").items()
             }
-            warm = scratch / "cache-w"
-            sh([a.venv / "bin/tipover", "warm-up"], env=clean_env(NUMBA_CACHE_DIR=str(warm)), cwd=scratch)
+            warm = scratch / "cache-b"  # filled by `tipover warm-up` in cli_series
             results |= {
                 f"serve, warmed cache: {n}": v
                 for n, v in service_run(a.venv, body, scratch / "data-warm", warm).items()

@@ -102,12 +102,13 @@ def test_after_the_warm_up_real_runs_compile_nothing(tmp_path):
     assert warm.returncode == 0, warm.stderr
     report = json.loads(warm.stdout)
     kernels = compiled_kernels()
-    assert {"kernels.wrench_kernel", "edge_kernels.mhs_kernel"} <= kernels
+    assert kernels, "no numba kernel in core: nothing to warm (drop the warm-up and this test)"
     assert set(report["kernels"]) == kernels  # every kernel of core, found by the warm-up too
     assert report["cache_dir"] == str(cache)
-    # an empty cache: everything the warm-up ran was compiled, nothing loaded
+    # an empty cache: everything the warm-up ran was compiled (each kernel once at least), nothing loaded
     assert all(k["loaded"] == 0 for k in report["kernels"].values())
-    assert report["kernels"]["kernels.wrench_kernel"]["compiled"] >= 1
+    top = {n for n, k in report["kernels"].items() if k["signatures"]}  # not only called from kernels
+    assert all(report["kernels"][n]["compiled"] >= 1 for n in top)
     before = _index_files(cache)
     assert before, "the warm-up wrote no cache index"
 
@@ -124,6 +125,6 @@ def test_after_the_warm_up_real_runs_compile_nothing(tmp_path):
     counts = json.loads(run.stdout.splitlines()[-1])
     compiled = {name: c for name, (_, c) in counts.items() if c}
     assert not compiled, f"compiled after the warm-up: {compiled}"
-    for used in ("kernels.wrench_kernel", "edge_kernels.mhs_kernel", "kernels.variance_kernel"):
+    for used in top:  # the real runs use every kernel the warm-up compiled, from the cache
         assert counts[used][0] >= 1, f"{used} was not loaded from the cache: {counts}"
     assert _index_files(cache) == before  # no signature was added to any index
