@@ -167,7 +167,9 @@ class ChunkSource:
         """Record batches of ``PARQUET_BATCH_ROWS``, each column checked as the whole-file
         reader checks it (numbers, no null) and cast to float64."""
         try:
-            pf = pq.ParquetFile(self.path)
+            pf = pq.ParquetFile(
+                self.path, pre_buffer=False, buffer_size=1 << 20
+            )  # pre-buffering keeps every row group read
             rows = 0
             for batch in pf.iter_batches(batch_size=PARQUET_BATCH_ROWS):
                 floats = []
