@@ -54,13 +54,14 @@ PACKAGE_DATA = {
 
 # The engine's hot loops in C (core/native/: the forward recursion once, in recursion.h), compiled
 # ahead so that no analysis waits for a JIT compiler; core/engine.py loads the library with ctypes
-# (no Python C API: the library's functions take plain pointers). -ffp-contract=off: no fused
-# multiply-add, so the AVX2 clone and the SSE2 one (target_clones) give the same bits.
+# (no Python C API: the library's functions take plain pointers). -ffp-contract=fast: fused
+# multiply-adds in the x86-64-v3 (AVX2 + FMA) clone, 15 % fewer instructions; the SSE2 clone a CPU
+# without them runs rounds each product, so two such CPUs may differ in the last bits.
 ENGINE = Extension(
     "tipover.core._engine",
-    sources=["core/native/module.c", "core/native/wrench.c"],
+    sources=["core/native/module.c", "core/native/wrench.c", "core/native/variance.c"],
     depends=["core/native/recursion.h"],
-    extra_compile_args=["-O3", "-ffp-contract=off", "-fno-math-errno", "-Wno-psabi", "-std=gnu11"],
+    extra_compile_args=["-O3", "-ffp-contract=fast", "-fno-math-errno", "-Wno-psabi", "-std=gnu11"],
     libraries=["m"],
 )
 

@@ -1,15 +1,22 @@
-"""Engine benchmarks (issue 2): kernel throughput against Pinocchio, and the CLI wall time.
+"""Engine benchmarks (issue 17): the compiled kernel against Pinocchio per thread count, and the CLI.
 
 Run:  .venv/bin/python bench/bench_engine.py [--samples 1000000] [--pin-samples 200000]
+          [--threads 1 2] [--repeats 5] [--cli-rows 1000000]
 
-1. Base wrench + MHS (edge moments, alpha_i, alpha, alpha_hat, critical edge, margin) for N
-   samples of the 6-joint Roberta, through ``core.analysis.analyze``, against a per-sample
-   Pinocchio free-flyer RNEA loop from Python on the same arm (base wrench only), measured in
-   the same run.  Ratio = our samples/s over Pinocchio's.
-2. ``tipover analyze`` on an N-row CSV with q, qd, qdd given: wall time and peak RSS of the
-   process, summary only, then with the timeline as CSV and as Parquet.
+1. The kernel: base wrench + edge moments + alpha_i, alpha, alpha_hat, critical edge and margin
+   (``core.stability.mhs.arm_timeline``, then alpha / alpha_nom) for N random samples of the
+   6-joint Roberta, of TIAGo (example-robot-data's URDF without hand: torso, head and a 7-joint
+   arm, 10 bodies) and of TIAGo's arm alone (torso and head held: 7 bodies), on each thread
+   count (``tipover.core.engine.set_threads``); against Pinocchio's batched C++
+   ``rneaInParallel`` on the same thread count and a per-sample Pinocchio ``rnea`` loop from
+   Python, both on the Roberta's free-flyer twin (the base wrench alone, no MHS).  Best of
+   ``--repeats``, the calls interleaved; wall and thread CPU time.  The ratio is ours over
+   ``rneaInParallel``, samples/s.  Also checks that every thread count gives the same bits.
+2. ``tipover analyze`` on ``--cli-rows`` rows of t, q, qd, qdd (a fresh process each, GNU time
+   for the peak RSS): CSV summary only, with a Parquet timeline, with a CSV timeline; Parquet
+   input summary only; and the peak RSS per sample (10 % and 100 % of the rows).
 
-Prints a Markdown block to paste into bench/RESULTS.md.
+Prints Markdown for bench/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -28,36 +35,76 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench.bench_tree import _system  # noqa: E402
 from tests.core.conftest import pinocchio_twin  # noqa: E402
-from tipover.core.analysis import analyze  # noqa: E402
-from tipover.core.model.system import load_system  # noqa: E402
-from tipover.core.motion.readers import from_arrays  # noqa: E402
+from tipover.core import engine  # noqa: E402
 from tipover.core.parameters.parameter_set import load_parameters  # noqa: E402
+from tipover.core.stability.mhs import arm_timeline, edge_map  # noqa: E402
 
 
-def best_of(fn, repeats: int) -> float:
-    times = []
+def timed(fn, repeats: int) -> tuple[float, float]:
+    """Best wall and best process CPU seconds of ``repeats`` calls."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu)
 
 
-def random_motion(N: int, seed: int = 0):
+def random_motion(N: int, n: int, seed: int = 0):
     rng = np.random.default_rng(seed)
-    t = np.arange(N) * 1e-3
-    q = rng.uniform(-np.pi, np.pi, (N, 6))
-    qd, qdd = rng.normal(0, 1.0, (2, N, 6))
-    return t, q, qd, qdd
+    return rng.uniform(-np.pi, np.pi, (N, n)), rng.normal(0, 1.0, (N, n)), rng.normal(0, 1.0, (N, n))
+
+
+def ours(robot: str, N: int):
+    """The kernel call for ``robot`` on N samples, and the call's outputs (for the bit check)."""
+    system = _system(robot)
+    params = load_parameters(None, system)
+    em = edge_map(system, params.arm_mass)
+    q, qd, qdd = random_motion(N, system.n_joints)
+
+    def call():
+        f, tl = arm_timeline(system, params.p_std, em, q, qd, qdd)
+        return f, tl, tl.alpha / tl.alpha[0]
+
+    return call
+
+
+def pinocchio_calls(N: int, Np: int):
+    import pinocchio as pin
+
+    system = _system("roberta")
+    params = load_parameters(None, system)
+    model, data = pinocchio_twin(system, params.p_std)
+    q, qd, qdd = random_motion(N, 6)
+    Q = np.zeros((13, N))
+    Q[6], Q[7:] = 1.0, q.T
+    V, A = np.zeros((12, N)), np.zeros((12, N))
+    V[6:], A[6:] = qd.T, qdd.T
+    Q, V, A = (np.asfortranarray(x) for x in (Q, V, A))
+    tau = np.asfortranarray(np.zeros((12, N)))
+    pool = pin.ModelPool(model, 2)
+    rows = [
+        (np.ascontiguousarray(Q[:, k]), np.ascontiguousarray(V[:, k]), np.ascontiguousarray(A[:, k]))
+        for k in range(Np)
+    ]
+
+    def loop():
+        rnea = pin.rnea
+        for qk, vk, ak in rows:
+            rnea(model, data, qk, vk, ak)
+
+    def parallel(threads: int):
+        return lambda: pin.rneaInParallel(threads, pool, Q, V, A, tau)
+
+    return loop, parallel, pin.__version__
 
 
 def run_cli(args: list[str]) -> tuple[float, float, int]:
-    """Wall seconds, peak RSS MiB and exit code of one ``tipover`` process.
-
-    Peak RSS comes from GNU time (Debian package ``time``) wrapped around the process: a
-    child forked straight from this process would count this process's arrays as its own.
-    """
+    """Wall seconds, peak RSS MiB (GNU time, Debian package ``time``) and exit code of one
+    ``tipover`` process."""
     exe = Path(sys.executable).with_name("tipover")
     with tempfile.NamedTemporaryFile("r") as rss_file:
         t0 = time.perf_counter()
@@ -74,93 +121,134 @@ def run_cli(args: list[str]) -> tuple[float, float, int]:
     return wall, rss_kib / 1024, proc.returncode
 
 
-def write_csv(data_dir: Path, N: int, t, q, qd, qdd) -> Path:
-    """The benchmark trajectory as CSV (full-precision doubles, the worst case for parsing)."""
+def write_inputs(data_dir: Path, N: int) -> tuple[Path, Path]:
+    """The CLI benchmark's trajectory as CSV (full-precision doubles) and Parquet."""
     import pyarrow as pa
     import pyarrow.csv as pc
+    import pyarrow.parquet as pq
 
-    path = data_dir / f"traj_{N}.csv"
-    if not path.exists():
-        cols = {"t": t} | {f"q{j + 1}": q[:, j] for j in range(6)}
+    csv, parquet = data_dir / f"engine_{N}.csv", data_dir / f"engine_{N}.parquet"
+    if not (csv.exists() and parquet.exists()):
+        q, qd, qdd = random_motion(N, 6)
+        cols = {"t": np.arange(N) * 1e-3} | {f"q{j + 1}": q[:, j] for j in range(6)}
         cols |= {f"qd{j + 1}": qd[:, j] for j in range(6)} | {f"qdd{j + 1}": qdd[:, j] for j in range(6)}
-        pc.write_csv(pa.table(cols), path)
-    return path
+        table = pa.table(cols)
+        pc.write_csv(table, csv)
+        pq.write_table(table, parquet)
+    return csv, parquet
+
+
+def kernel_section(a: argparse.Namespace) -> None:
+    N = a.samples
+    calls = {robot: ours(robot, N) for robot in ("roberta", "tiago", "tiago-arm")}
+    loop, parallel, pin_version = pinocchio_calls(N, a.pin_samples)
+    results: dict[tuple[str, int], tuple[float, float]] = {}
+    bits = {}
+    for threads in a.threads:
+        engine.set_threads(threads)
+        for robot, fn in calls.items():
+            fn()  # warm-up
+            out = fn()
+            ref = bits.setdefault(robot, out)
+            same = np.array_equal(out[0], ref[0]) and np.array_equal(out[1].alpha_i, ref[1].alpha_i)
+            bits[(robot, threads)] = same
+        parallel(threads)()
+    for _ in range(a.repeats):  # interleaved rounds, best of each
+        for threads in a.threads:
+            engine.set_threads(threads)
+            for robot, fn in calls.items():
+                w, c = timed(fn, 1)
+                old = results.get((robot, threads), (np.inf, np.inf))
+                results[(robot, threads)] = (min(old[0], w), min(old[1], c))
+            w, c = timed(parallel(threads), 1)
+            old = results.get(("rneaInParallel", threads), (np.inf, np.inf))
+            results[("rneaInParallel", threads)] = (min(old[0], w), min(old[1], c))
+    loop_w, _ = timed(loop, 2)
+    import numba
+
+    print(
+        f"### Kernel ({time.strftime('%Y-%m-%d')}, {platform.machine()}, {os.cpu_count()} cores, "
+        f"N = {N:,}, best of {a.repeats} interleaved; numba {numba.__version__} not used by this kernel)\n"
+    )
+    print("| threads | call | wall (s) | M samples/s | CPU (s) | vs rneaInParallel | same bits as 1 thread |")
+    print("|---|---|---|---|---|---|---|")
+    for threads in a.threads:
+        pin_w = results[("rneaInParallel", threads)][0]
+        for name in ("roberta", "tiago", "tiago-arm", "rneaInParallel"):
+            w, c = results[(name, threads)]
+            label = {
+                "roberta": "ours: Roberta (6 bodies) wrench + MHS",
+                "tiago": "ours: TIAGo (10 bodies, tree) wrench + MHS",
+                "tiago-arm": "ours: TIAGo arm (7 bodies) wrench + MHS",
+                "rneaInParallel": f"Pinocchio {pin_version} rneaInParallel, Roberta (wrench only)",
+            }[name]
+            ratio = f"**{pin_w / w:.1f}x**" if name != "rneaInParallel" else "1.0x"
+            same = "yes" if bits.get((name, threads), True) else "**no**"
+            print(f"| {threads} | {label} | {w:.3f} | {N / w / 1e6:.2f} | {c:.3f} | {ratio} | {same} |")
+    Np = a.pin_samples
+    print(
+        f"| 1 | Pinocchio rnea loop from Python, Roberta, {Np:,} samples | {loop_w:.3f} | "
+        f"{Np / loop_w / 1e6:.3f} | - | {results[('rneaInParallel', 1)][0] / N / (loop_w / Np):.2f}x | - |"
+    )
+
+
+def cli_section(a: argparse.Namespace) -> None:
+    N = a.cli_rows
+    data_dir = Path(a.data)
+    data_dir.mkdir(parents=True, exist_ok=True)
+    csv, parquet = write_inputs(data_dir, N)
+    small_csv, _ = write_inputs(data_dir, N // 10)
+    summary = str(data_dir / "s.json")
+    run_cli(["analyze", str(small_csv), "--summary", summary])  # page cache, any cold start
+    runs = {
+        "CSV, summary only": ["analyze", str(csv), "--summary", summary],
+        "CSV, + timeline Parquet": [
+            "analyze",
+            str(csv),
+            "--summary",
+            summary,
+            "--out",
+            str(data_dir / "tl.parquet"),
+        ],
+        "CSV, + timeline CSV": ["analyze", str(csv), "--summary", summary, "--out", str(data_dir / "tl.csv")],
+        "Parquet, summary only": ["analyze", str(parquet), "--summary", summary],
+    }
+    best: dict[str, tuple[float, float, int]] = {}
+    for _ in range(a.repeats):
+        for name, args in runs.items():
+            r = run_cli(args)
+            if name not in best or r[0] < best[name][0]:
+                best[name] = r
+    small = min(
+        (run_cli(["analyze", str(small_csv), "--summary", summary]) for _ in range(3)), key=lambda r: r[0]
+    )
+    print(
+        f"\n### `tipover analyze`, {N:,} rows of t, q, qd, qdd (6 joints), best of {a.repeats}, "
+        "a fresh process each\n"
+    )
+    print("| input, output | wall (s) | peak RSS (MiB) | exit |\n|---|---|---|---|")
+    for name, (w, rss, rc) in best.items():
+        print(f"| {name} | {w:.2f} | {rss:.0f} | {rc} |")
+    per_sample = (best["CSV, summary only"][1] - small[1]) * 2**20 / (N - N // 10)
+    print(
+        f"| {N // 10:,} rows CSV, summary only | {small[0]:.2f} | {small[1]:.0f} | {small[2]} |\n\n"
+        f"Peak RSS growth per sample ({N // 10:,} -> {N:,} rows, CSV, summary only): {per_sample:.0f} bytes."
+    )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=1_000_000)
     ap.add_argument("--pin-samples", type=int, default=200_000)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--cli-rows", type=int, default=1_000_000)
+    ap.add_argument("--no-cli", action="store_true")
     ap.add_argument("--data", default=str(ROOT / "bench" / "data"))
     a = ap.parse_args()
-
-    import numba
-    import pinocchio as pin
-
-    system = load_system()
-    params = load_parameters(None, system)
-    N = a.samples
-    t, q, qd, qdd = random_motion(N)
-    traj = from_arrays(t, q, qd, qdd)
-    analyze(system, params, from_arrays(t[:100], q[:100], qd[:100], qdd[:100]))  # JIT warm-up
-    ours = best_of(lambda: analyze(system, params, traj), 5)
-
-    model, data = pinocchio_twin(system, params.p_std)
-    Np = a.pin_samples
-    qp = np.zeros((Np, 13))
-    qp[:, 6] = 1.0
-    qp[:, 7:] = q[:Np]
-    vp = np.zeros((Np, 12))
-    vp[:, 6:] = qd[:Np]
-    ap_ = np.zeros((Np, 12))
-    ap_[:, 6:] = qdd[:Np]
-
-    def pin_loop():
-        rnea = pin.rnea
-        for k in range(Np):
-            rnea(model, data, qp[k], vp[k], ap_[k])
-
-    pin_s = best_of(pin_loop, 3)
-    ours_rate, pin_rate = N / ours, Np / pin_s
-
-    data_dir = Path(a.data)
-    data_dir.mkdir(parents=True, exist_ok=True)
-    summary = str(data_dir / "s.json")
-    small = write_csv(data_dir, N // 10, *(x[: N // 10] for x in (t, q, qd, qdd)))
-    csv = write_csv(data_dir, N, t, q, qd, qdd)
-    run_cli(["analyze", str(csv), "--summary", summary])  # JIT cache warm
-    small_run = run_cli(["analyze", str(small), "--summary", summary])
-    cli = {
-        "summary only": run_cli(["analyze", str(csv), "--summary", summary]),
-        "+ timeline CSV": run_cli(
-            ["analyze", str(csv), "--summary", summary, "--out", str(data_dir / "tl.csv")]
-        ),
-        "+ timeline Parquet": run_cli(
-            ["analyze", str(csv), "--summary", summary, "--out", str(data_dir / "tl.parquet")]
-        ),
-    }
-    print(
-        f"### Engine ({time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores, numba threads {numba.get_num_threads()})\n"
-    )
-    print("| what | figure |\n|---|---|")
-    print(f"| ours: base wrench + MHS, {N:,} samples | {ours:.3f} s = {ours_rate / 1e6:.2f} M samples/s |")
-    print(
-        f"| Pinocchio {pin.__version__} RNEA loop from Python, {Np:,} samples | {pin_s:.3f} s = "
-        f"{pin_rate / 1e6:.3f} M samples/s |"
-    )
-    print(f"| ratio (ours / Pinocchio loop) | **{ours_rate / pin_rate:.1f}x** |")
-    print(f"| CSV size ({N:,} rows, t + q + qd + qdd) | {csv.stat().st_size / 2**20:.0f} MiB |")
-    print(
-        f"| `tipover analyze` {N // 10:,} rows, summary only | {small_run[0]:.2f} s wall, "
-        f"peak RSS {small_run[1]:.0f} MiB |"
-    )
-    for k, (wall, rss, rc) in cli.items():
-        print(f"| `tipover analyze` {N:,} rows, {k} | {wall:.2f} s wall, peak RSS {rss:.0f} MiB, exit {rc} |")
-    per_sample = (cli["summary only"][1] - small_run[1]) * 2**20 / (N - N // 10)
-    print(
-        f"| peak RSS growth per sample, summary only ({N // 10:,} -> {N:,} rows) | {per_sample:.0f} bytes |"
-    )
+    kernel_section(a)
+    if not a.no_cli:
+        cli_section(a)
 
 
 if __name__ == "__main__":

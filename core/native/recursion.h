@@ -4,10 +4,11 @@
  * tipover/core/_engine*.so, which core/engine.py loads with ctypes.
  *
  * Samples are processed VL at a time, one sample per lane of a GCC vector (vector_size), so
- * every operation of the recursion is one SIMD instruction for VL samples (AVX2 where the CPU
- * has it, through target_clones; SSE2 otherwise).  Each lane computes exactly what the scalar
- * recursion computes, in the same order, with no contraction into FMA (-ffp-contract=off,
- * setup.py): the results do not depend on the lane, the block, the thread split or the CPU.
+ * every operation of the recursion is one SIMD instruction for VL samples: AVX2 with fused
+ * multiply-add where the CPU has them (target_clones x86-64-v3), SSE2 otherwise.  Every lane
+ * runs the same instructions, so a sample's result does not depend on its lane, its block or
+ * the thread split: the same bits for any number of threads.  (The SSE2 clone rounds each
+ * product, so a CPU without FMA gives results that differ in the last bits, ~1e-16 relative.)
  *
  * Frames and conventions as core/model/tree.py (KinematicTree.kernel_arrays, kernel_params): a
  * body's joint is A = R_pl RotZ(q) (revolute) or A = R_pl with p = p_pl + q R_pl z (prismatic);
@@ -29,7 +30,7 @@ typedef double vd __attribute__((vector_size(VL * 8)));
 typedef int64_t vi __attribute__((vector_size(VL * 8)));
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define CLONES __attribute__((target_clones("avx2", "default")))
+#define CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define CLONES
 #endif
@@ -72,12 +73,32 @@ static inline __attribute__((always_inline)) void sincos_v(vd x, vd *s_out, vd *
     *c_out = c;
 }
 
+/* x[0], x[stride], ... for nl <= VL lanes (0 in the others) */
+static inline __attribute__((always_inline)) vd gather(const double *x, int64_t stride, int64_t nl) {
+    vd out = {0};
+    if (nl == VL) {
+        for (int l = 0; l < VL; l++) out[l] = x[l * stride];
+    } else {
+        for (int64_t l = 0; l < nl; l++) out[l] = x[l * stride];
+    }
+    return out;
+}
+
+/* out[0], out[stride], ... = v's first nl lanes */
+static inline __attribute__((always_inline)) void scatter(double *out, int64_t stride, int64_t nl, vd v) {
+    if (nl == VL) {
+        for (int l = 0; l < VL; l++) out[l * stride] = v[l];
+    } else {
+        for (int64_t l = 0; l < nl; l++) out[l * stride] = v[l];
+    }
+}
+
 /* The constant placement R_pl of a body's joint (row-major), and how it acts: a signed
  * permutation (the common case: MDH alpha of 0 or +-90 deg, URDF rpy of quarter turns) costs
  * no multiplication; any other rotation the 3 x 3 product. */
 typedef struct {
     const double *R;
-    int perm;          /* 1: R is a signed permutation */
+    int perm; /* 1: R is a signed permutation; 2: the identity; 3, 4: RotX(+90 deg), RotX(-90 deg) */
     int col_of_row[3]; /* R[r][col_of_row[r]] = sign_row[r], other entries 0 */
     int row_of_col[3]; /* R[row_of_col[j]][j] = sign_col[j] */
     double sign_row[3], sign_col[3];
@@ -104,32 +125,68 @@ static void placement_form(const double *R, placement *out) {
         }
         if (nz != 1) out->perm = 0;
     }
+    if (!out->perm || out->col_of_row[0] != 0 || out->sign_row[0] < 0) return;
+    const int *c = out->col_of_row;
+    const double *sg = out->sign_row;
+    if (c[1] == 1 && c[2] == 2 && sg[1] > 0 && sg[2] > 0) out->perm = 2;
+    if (c[1] == 2 && c[2] == 1 && sg[1] < 0 && sg[2] > 0) out->perm = 3; /* rows (1 0 0) (0 0 -1) (0 1 0) */
+    if (c[1] == 2 && c[2] == 1 && sg[1] > 0 && sg[2] < 0) out->perm = 4; /* rows (1 0 0) (0 0 1) (0 -1 0) */
 }
 
 /* R^T v and R v for the placement */
 static inline __attribute__((always_inline)) void place_t(const placement *pl, const vd *v, vd *out) {
+    vd x, y, z;
+    switch (pl->perm) {
+    case 2:
+        x = v[0], y = v[1], z = v[2];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    case 3:
+        x = v[0], y = v[2], z = -v[1];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    case 4:
+        x = v[0], y = -v[2], z = v[1];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    }
     if (pl->perm) {
-        vd x = pl->sign_col[0] * v[pl->row_of_col[0]], y = pl->sign_col[1] * v[pl->row_of_col[1]],
-           z = pl->sign_col[2] * v[pl->row_of_col[2]];
+        x = pl->sign_col[0] * v[pl->row_of_col[0]], y = pl->sign_col[1] * v[pl->row_of_col[1]];
+        z = pl->sign_col[2] * v[pl->row_of_col[2]];
         out[0] = x, out[1] = y, out[2] = z;
         return;
     }
     const double *R = pl->R;
-    vd x = (R[0] * v[0] + R[3] * v[1]) + R[6] * v[2], y = (R[1] * v[0] + R[4] * v[1]) + R[7] * v[2],
-       z = (R[2] * v[0] + R[5] * v[1]) + R[8] * v[2];
+    x = (R[0] * v[0] + R[3] * v[1]) + R[6] * v[2], y = (R[1] * v[0] + R[4] * v[1]) + R[7] * v[2];
+    z = (R[2] * v[0] + R[5] * v[1]) + R[8] * v[2];
     out[0] = x, out[1] = y, out[2] = z;
 }
 
 static inline __attribute__((always_inline)) void place(const placement *pl, const vd *v, vd *out) {
+    vd x, y, z;
+    switch (pl->perm) {
+    case 2:
+        x = v[0], y = v[1], z = v[2];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    case 3:
+        x = v[0], y = -v[2], z = v[1];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    case 4:
+        x = v[0], y = v[2], z = -v[1];
+        out[0] = x, out[1] = y, out[2] = z;
+        return;
+    }
     if (pl->perm) {
-        vd x = pl->sign_row[0] * v[pl->col_of_row[0]], y = pl->sign_row[1] * v[pl->col_of_row[1]],
-           z = pl->sign_row[2] * v[pl->col_of_row[2]];
+        x = pl->sign_row[0] * v[pl->col_of_row[0]], y = pl->sign_row[1] * v[pl->col_of_row[1]];
+        z = pl->sign_row[2] * v[pl->col_of_row[2]];
         out[0] = x, out[1] = y, out[2] = z;
         return;
     }
     const double *R = pl->R;
-    vd x = (R[0] * v[0] + R[1] * v[1]) + R[2] * v[2], y = (R[3] * v[0] + R[4] * v[1]) + R[5] * v[2],
-       z = (R[6] * v[0] + R[7] * v[1]) + R[8] * v[2];
+    x = (R[0] * v[0] + R[1] * v[1]) + R[2] * v[2], y = (R[3] * v[0] + R[4] * v[1]) + R[5] * v[2];
+    z = (R[6] * v[0] + R[7] * v[1]) + R[8] * v[2];
     out[0] = x, out[1] = y, out[2] = z;
 }
 
@@ -179,12 +236,8 @@ static inline __attribute__((always_inline)) void joint_lanes(const double *q, c
                                                              int64_t nl, int64_t cj, double mult, double off,
                                                              int64_t kind, const double *Rp, const double *pp,
                                                              body *b, vd *v, vd *a) {
-    vd xq = {0}, xv = {0}, xa = {0};
-    for (int64_t l = 0; l < nl; l++) {
-        int64_t r = (k0 + l) * n + cj;
-        xq[l] = q[r];
-        if (qd) xv[l] = qd[r], xa[l] = qdd[r];
-    }
+    vd xq = gather(q + k0 * n + cj, n, nl), xv = {0}, xa = {0};
+    if (qd) xv = gather(qd + k0 * n + cj, n, nl), xa = gather(qdd + k0 * n + cj, n, nl);
     vd x = mult * xq + off;
     *v = mult * xv;
     *a = mult * xa;

@@ -20,11 +20,13 @@ static inline __attribute__((always_inline)) void mhs_block(int64_t k0, int64_t 
         vi lt = ae < best;
         best = select_v(lt, ae, best);
         arg = (arg & ~lt) | (((vi){0} + e) & lt);
-        for (int64_t l = 0; l < nl; l++) M[(k0 + l) * m + e] = Me[l], alpha_i[(k0 + l) * m + e] = ae[l];
+        scatter(M + k0 * m + e, m, nl, Me);
+        scatter(alpha_i + k0 * m + e, m, nl, ae);
     }
+    scatter(alpha + k0, 1, nl, best);
     for (int64_t l = 0; l < nl; l++) {
         int64_t k = k0 + l;
-        alpha[k] = best[l], crit[k] = arg[l];
+        crit[k] = arg[l];
         margin[k] = M[k * m + arg[l]] * mm_per_nm;
     }
 }
@@ -68,10 +70,14 @@ CLONES int64_t tipover_wrench_mhs(int64_t lo, int64_t hi, int64_t n, int64_t nb,
     for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, pls + i);
     for (int64_t k0 = lo; k0 < hi; k0 += VL) {
         int64_t nl = hi - k0 < VL ? hi - k0 : VL;
-        vd w_0[3] = {{0}}, dw_0[3] = {{0}}, dv_0[3] = {{0}};
-        for (int64_t l = 0; l < nl; l++) {
-            int64_t r = 3 * (k0 + l) * base_stride;
-            for (int j = 0; j < 3; j++) w_0[j][l] = w0[r + j], dw_0[j][l] = dw0[r + j], dv_0[j][l] = dv0[r + j];
+        vd w_0[3], dw_0[3], dv_0[3]; /* S_0's motion */
+        for (int j = 0; j < 3; j++) {
+            if (base_stride) {
+                w_0[j] = gather(w0 + 3 * k0 + j, 3, nl), dw_0[j] = gather(dw0 + 3 * k0 + j, 3, nl);
+                dv_0[j] = gather(dv0 + 3 * k0 + j, 3, nl);
+            } else {
+                w_0[j] = splat(w0[j]), dw_0[j] = splat(dw0[j]), dv_0[j] = splat(dv0[j]);
+            }
         }
         for (int64_t i = 0; i < nb; i++) {
             body *b = bs + i;
@@ -92,11 +98,7 @@ CLONES int64_t tipover_wrench_mhs(int64_t lo, int64_t hi, int64_t n, int64_t nb,
             vd *tf = parent[i] < 0 ? fo : bs[parent[i]].f, *tn = parent[i] < 0 ? mu : bs[parent[i]].n;
             for (int r = 0; r < 3; r++) tf[r] = tf[r] + fA[r], tn[r] = tn[r] + (nA[r] + pf[r]);
         }
-        for (int64_t l = 0; l < nl; l++) {
-            double *fk = f + 6 * (k0 + l);
-            fk[0] = fo[0][l], fk[1] = fo[1][l], fk[2] = fo[2][l];
-            fk[3] = mu[0][l], fk[4] = mu[1][l], fk[5] = mu[2][l];
-        }
+        for (int r = 0; r < 3; r++) scatter(f + 6 * k0 + r, 6, nl, fo[r]), scatter(f + 6 * k0 + 3 + r, 6, nl, mu[r]);
         if (m > 0) mhs_block(k0, nl, fo, mu, m, H, c, c_stride, inertia, mm_per_nm, M, alpha_i, alpha, crit, margin);
     }
     free(bs);
