@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from tipover.core.edge_kernels import band_kernel
 from tipover.core.mechanics.kinematics import BaseMotion
 from tipover.core.model.system import RobotSystem
 from tipover.core.motion.trajectory import Trajectory
@@ -119,6 +118,8 @@ def propagate(
     sigma = edge_moment_std(system, params, traj, cov, base, g_b)
     N = len(alpha)
     lo, hi, p_sample, worst = np.empty(N), np.empty(N), np.empty(N), np.empty(N, np.int64)
+    from tipover.core.edge_kernels import band_kernel  # numba: loaded only for a band
+
     band_kernel(np.ascontiguousarray(M), sigma, inertia, float(alpha_nom), float(z), lo, hi, p_sample, worst)
     risky = (alpha < 0) | (lo < 0)
     edges = np.flatnonzero(np.diff(np.concatenate(([0], risky.view(np.int8), [0]))))
