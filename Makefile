@@ -18,7 +18,10 @@ NODE_STAMP := static/node_modules/.installed
 KERNEL_SOURCES := $(shell grep -rl --include='*.py' -e 'numba.njit' core)
 WARM_STAMP := $(VENV)/.kernels-warm
 
-$(STAMP): pyproject.toml $(NODE_STAMP)
+# the engine's C kernels (core/native/) are compiled by the install: an edit to one installs again
+ENGINE_SOURCES := $(wildcard core/native/*.c core/native/*.h)
+
+$(STAMP): pyproject.toml setup.py $(ENGINE_SOURCES) $(NODE_STAMP)
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
