@@ -44,6 +44,9 @@ _SIGNATURES = {
     # n, x, s, c
     "tipover_sincos": [_I, _P, _P, _P],
     "tipover_com": [_I] * 4 + [_P] * 8 + [_I] + [_P] * 6 + [_I, _P, _D, _P, _P, _P],
+    # lo, hi, n, nb, q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, w0, dw0, dv0, stride,
+    # R, B, m, Lam, gram, nq, columns, scale, r, KT, aligned, TT, out
+    "tipover_variance": [_I] * 4 + [_P] * 13 + [_I, _I, _P, _I, _P, _I, _I, _P, _P, _I] + [_P] * 4,
 }
 _threads: int | None = None
 _lock = threading.Lock()

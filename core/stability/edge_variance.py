@@ -25,9 +25,12 @@ used.  Coordinates without variance are dropped.
 **Edges.**  The edge rows are lines of the support polygon's plane, so H (m x 6) has rank 3
 for a horizontal polygon: with ``H = Lam B`` (B a basis of its row space, from the SVD) the
 kernel projects on the rows of B only, ``z_u = L^T P^T a_u``, and
-``Var M_e = Lam_e^T (Z Z^T) Lam_e``: half the work of the six edges.
+``Var M_e = Lam_e^T (Z Z^T) Lam_e``: half the work of the six edges.  (Projecting the m edges'
+own rows, ``Var M_e = |L^T P^T a_e|^2``, costs m / rho times the projection, which is nearly all
+the work: it is used only where rho = m.)
 
-The compiled pass is :func:`core.kernels.variance_kernel` (with its chunk, pair and block sizes).
+The compiled pass is ``tipover_variance`` (core/native/variance.c, through :mod:`core.engine`):
+the forward recursion of the base wrench's kernel, VL samples per SIMD lane set, on threads.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tipover.core.kernels import BLOCK, variance_kernel
+from tipover.core.engine import f64, i64, ptr, run
 from tipover.core.mechanics.dynamics import recursion_inputs
 from tipover.core.mechanics.kinematics import BaseMotion
 from tipover.core.model.system import RobotSystem
@@ -60,13 +63,6 @@ class CovarianceFactor:
     columns: np.ndarray
     scale: np.ndarray
     K: np.ndarray
-
-    def KT_padded(self) -> np.ndarray:
-        """K^T (r, q') with q' = q rounded up to a multiple of BLOCK, zeros in the padding."""
-        q, r = self.K.shape
-        KT = np.zeros((r, -(-max(q, 1) // BLOCK) * BLOCK))
-        KT[:, :q] = self.K.T
-        return KT
 
 
 def _unique_columns(G: np.ndarray) -> np.ndarray | None:
@@ -125,19 +121,55 @@ def edge_moment_variance(
     rows (1, 3) or (N, 3) m/s^2 (None: level; a tilted one needs standard coordinates too).
     """
     joints, base_rows = recursion_inputs(system, base, True, q, qd, qdd, g_b=g_b)
-    n, N = system.n_bodies, joints[0].shape[0]
+    q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, _keep = joints
+    nb, (N, n) = system.n_bodies, q.shape
+    H = f64(H)
+    m = H.shape[0]
+    if H.shape != (m, 6):
+        raise ValueError(f"expected H of shape (m, 6), got {H.shape}")
     # H = Lam B with B a basis of its row space: 3 rows for a horizontal polygon (its edges are
     # lines of one plane), so the kernel works on 3 "edges" and maps them to the m edges
-    U, S, Vt = np.linalg.svd(np.asarray(H, dtype=np.float64), full_matrices=False)
-    rho = max(int(np.sum(S > ROW_SPACE_TOL * S[0])), 1)
-    B, Lam = S[:rho, None] * Vt[:rho], np.ascontiguousarray(U[:, :rho])
-    needed = np.zeros(n, np.uint8)
-    needed[factor.columns // 10] = 1
-    out = np.empty((N, H.shape[0]))
+    U, S, Vt = np.linalg.svd(H, full_matrices=False)
+    rho = max(int(np.sum(S > ROW_SPACE_TOL * S[0])), 1) if m else 0
+    gram = int(rho < m)
+    B, Lam = (f64(S[:rho, None] * Vt[:rho]), f64(U[:, :rho])) if gram else (H, np.zeros((m, 0)))
+    R = B.shape[0]
+    columns, scale, KT = i64(factor.columns), f64(factor.scale), f64(factor.K.T)
+    nq, r = len(columns), KT.shape[0]
+    in_range = nq == 0 or 0 <= columns.min() <= columns.max() < 10 * nb
+    if KT.shape != (r, nq) or scale.shape != (nq,) or not in_range:
+        raise ValueError(f"expected a factor of {nq} coordinates of {nb} bodies, got K {factor.K.shape}")
     tree = system.tree
-    TT = np.ascontiguousarray(tree.std_to_kernel.transpose(0, 2, 1))
-    variance_kernel(
-        *joints, *base_rows, np.ascontiguousarray(B.T), Lam, factor.columns, factor.scale, factor.KT_padded(),
-        needed, tree.aligned, TT, out,
-    )  # fmt: skip
+    TT = f64(tree.std_to_kernel.transpose(0, 2, 1))
+    out = np.empty((N, m))
+    arrays = (q, qd, qdd, i64(parent), i64(kind), i64(coord), f64(mult), f64(off), f64(Rp), f64(pp))
+    arrays += base_rows
+    head = (*map(ptr, arrays), int(base_rows[0].shape[0] > 1))
+    aligned = i64(tree.aligned)
+    keep = (arrays, H, B, Lam, columns, scale, KT, aligned, TT)  # alive while the kernel reads them
+    run(
+        "tipover_variance",
+        N,
+        lambda lo, hi: (
+            lo,
+            hi,
+            n,
+            nb,
+            *head,
+            R,
+            ptr(B),
+            m,
+            ptr(Lam),
+            gram,
+            nq,
+            ptr(columns),
+            ptr(scale),
+            r,
+            ptr(KT),
+            ptr(aligned),
+            ptr(TT),
+            ptr(out),
+        ),
+    )
+    del keep
     return out

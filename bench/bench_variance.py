@@ -1,0 +1,111 @@
+"""The uncertainty band's cost (issue 17): an analysis with a parameter set with spreads against
+the plain one, and the edge-moment variance alone.
+
+Run:  .venv/bin/python bench/bench_variance.py [--samples 1000000] [--repeats 5] [--threads 1 2]
+
+N random samples of the built-in Roberta (q uniform in +-pi, qd and qdd normal, seed 0) with the
+reference parameters, as in bench/bench_kernels.py; the band's parameter set is the reference
+one with a dense random covariance of all 41 grouped parameters (``A A^T 1e-4``, seed 3, as
+tests/core/test_uncertainty.py ``full_covariance``).  Per thread count (a fresh process each,
+``TIPOVER_THREADS`` and ``NUMBA_NUM_THREADS`` set): a warm-up call, then best of ``--repeats``
+of the wall time and of the CPU time (time.process_time; with 1 thread also the calling thread's
+time.thread_time: less disturbed by other processes on a shared machine) of
+
+- ``plain``: ``analyze`` with the reference parameters;
+- ``band``: ``analyze`` with the covariance (wrench, MHS, the variance, the band);
+- ``variance``: ``edge_moment_variance`` alone (grouped coordinates, 41).
+
+Prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+import timeit
+
+import numpy as np
+
+
+def worker(N: int, repeats: int) -> dict[str, float]:
+    from tipover.core.analysis import analyze
+    from tipover.core.model.system import load_system
+    from tipover.core.motion.readers import from_arrays
+    from tipover.core.parameters.parameter_set import load_parameters, parameters_from_dict
+    from tipover.core.stability.edge_variance import covariance_factor, edge_moment_variance
+    from tipover.core.stability.mhs import edge_map
+
+    system = load_system()
+    plain = load_parameters(None, system)
+    names = list(plain.grouping.names)
+    A = np.random.default_rng(3).normal(size=(len(names),) * 2)
+    doc = {"format": "wrench", "values": plain.grouped_dict()}
+    doc["covariance"] = {"names": names, "matrix": (A @ A.T * 1e-4).tolist()}
+    band = parameters_from_dict(doc, system)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-np.pi, np.pi, (N, 6))
+    qd, qdd = rng.normal(0, 1.0, (2, N, 6))
+    traj = from_arrays(np.arange(N) * 1e-3, q, qd, qdd)
+    H = edge_map(system, plain.arm_mass).H
+    factor = covariance_factor(band.grouping, band.uncertainty.std_covariance(), fixed_base=True)
+    calls = {
+        "plain": lambda: analyze(system, plain, traj),
+        "band": lambda: analyze(system, band, traj),
+        "variance": lambda: edge_moment_variance(system, H, factor, q, qd, qdd),
+    }
+    out = {}
+    for name, fn in calls.items():
+        fn()  # warm-up
+        out[name] = min(timeit.repeat(fn, number=1, repeat=repeats))
+        out[f"{name} cpu"] = min(timeit.repeat(fn, timer=time.process_time, number=1, repeat=repeats))
+        out[f"{name} thread"] = min(timeit.repeat(fn, timer=time.thread_time, number=1, repeat=repeats))
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--samples", type=int, default=1_000_000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--worker", action="store_true")
+    a = ap.parse_args()
+    if a.worker:
+        print(json.dumps(worker(a.samples, a.repeats)))
+        return
+    rows = {}
+    for t in a.threads:
+        env = dict(os.environ, TIPOVER_THREADS=str(t), NUMBA_NUM_THREADS=str(t))
+        cmd = [sys.executable, __file__, "--worker", "--samples", str(a.samples), "--repeats", str(a.repeats)]
+        out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True).stdout
+        rows[t] = json.loads(out.strip().splitlines()[-1])
+    print(
+        f"{time.strftime('%Y-%m-%d %H:%M')}, {platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.1f}, {a.samples:,} samples, best of {a.repeats}, ms\n"
+    )
+    head = ("threads", "plain (wall / cpu)", "band (wall / cpu)", "band / plain (wall, cpu)")
+    head += ("variance (wall / cpu)",)
+    print("| " + " | ".join(head) + " |")
+    print("|---|---|---|---|---|")
+    for t, r in rows.items():
+        print(
+            f"| {t} | {r['plain'] * 1e3:.0f} / {r['plain cpu'] * 1e3:.0f} "
+            f"| {r['band'] * 1e3:.0f} / {r['band cpu'] * 1e3:.0f} "
+            f"| **{r['band'] / r['plain']:.2f}**, {r['band cpu'] / r['plain cpu']:.2f} "
+            f"| {r['variance'] * 1e3:.0f} / {r['variance cpu'] * 1e3:.0f} |"
+        )
+    if 1 in rows:
+        r = rows[1]
+        print(
+            f"\n1 thread, thread_time (the calling thread's CPU): plain {r['plain thread'] * 1e3:.0f} ms, "
+            f"band {r['band thread'] * 1e3:.0f} ms (**{r['band thread'] / r['plain thread']:.2f}**), "
+            f"variance {r['variance thread'] * 1e3:.0f} ms"
+        )
+
+
+if __name__ == "__main__":
+    main()
