@@ -39,10 +39,12 @@ def prepare_worker_process() -> None:
     nice = renice(NICE)
     import numba
 
+    from tipover.core import engine
     from tipover.core.analysis import warm_up
     from tipover.core.model.system import load_system
 
-    numba.set_num_threads(KERNEL_THREADS)
+    numba.set_num_threads(KERNEL_THREADS)  # the numba kernels (criteria, band)
+    engine.set_threads(KERNEL_THREADS)  # the compiled engine (wrench, MHS, COM)
     warm_up(load_system())
     log.info(
         "worker process %s ready: nice %d, %d kernel thread(s), kernels loaded in %.1f s",
