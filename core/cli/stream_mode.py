@@ -101,10 +101,15 @@ def plan(args: argparse.Namespace, params: ParameterSet, joint_names: tuple[str,
 
     path = Path(args.trajectory)
     suffix = path.suffix.lower()
-    streamable = suffix in (".csv", ".parquet") and path.is_file()
+    streamable = suffix in (".csv", ".parquet") and not path.is_dir()  # a missing file: "file not found"
     if not args.stream and not streamable:
         return None
-    source = open_chunks(path, joint_names=joint_names) if streamable else None
+    try:
+        source = open_chunks(path, joint_names=joint_names) if streamable else None
+    except InputError:
+        if args.stream:
+            raise
+        return None  # a bad header: the in-memory reader says it, as it always did
     need = None if source is None else in_memory_bytes(source)
     if not args.stream and need is not None and need <= args.memory_budget:
         return None
