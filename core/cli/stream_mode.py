@@ -24,13 +24,14 @@ if TYPE_CHECKING:
 
 DEFAULT_MEMORY_BUDGET = 1 << 30
 """Default ``--memory-budget``: 1 GiB."""
-IN_MEMORY_BYTES_PER_SAMPLE = 640
-"""Peak RSS of the in-memory ``tipover analyze`` per sample, besides the input file: measured
-with GNU time on 10^6 samples of t and 6 positions (derivatives derived), 520-620 bytes for
-CSV or Parquet in, summary only or a Parquet timeline out (bench/RESULTS.md, issue 17)."""
-BASE_RSS_BYTES = 220 << 20
-"""Peak RSS of the process before any trajectory: Python, numpy, pyarrow, the kernels (measured
-211 MB)."""
+IN_MEMORY_BYTES_PER_SAMPLE = 560
+"""Peak RSS of the in-memory ``tipover analyze`` per sample, besides the process and the input
+file: measured with GNU time on 10^6 samples of t and 6 positions (derivatives derived), 470
+bytes for Parquet in and summary only, 550 with a Parquet timeline out, 430 for CSV in (beyond
+its 127 MB of text); issue 17, bench/RESULTS.md.  Re-measure when the engine's memory changes."""
+BASE_RSS_BYTES = 120 << 20
+"""Peak RSS of ``tipover analyze`` on a 10-sample file (Python, numpy, pyarrow, the kernels):
+115 MB."""
 _SIZE = re.compile(r"\s*([0-9]*\.?[0-9]+)\s*([kmgt]?)(i?b)?\s*", re.IGNORECASE)
 
 

@@ -333,12 +333,17 @@ def test_progress_bar_only_on_a_terminal():
 
 def test_auto_mode_streams_above_the_budget(reference, files):
     from tipover.core.cli.main import build_parser
-    from tipover.core.cli.stream_mode import in_memory_bytes, plan
+    from tipover.core.cli.stream_mode import (
+        BASE_RSS_BYTES,
+        IN_MEMORY_BYTES_PER_SAMPLE,
+        in_memory_bytes,
+        plan,
+    )
 
     names = load_system().joint_names
     for kind in ("csv", "parquet"):
         need = in_memory_bytes(open_chunks(files[kind], joint_names=names))
-        assert 200 * 2**20 < need < 300 * 2**20  # the process and N samples
+        assert BASE_RSS_BYTES + N * IN_MEMORY_BYTES_PER_SAMPLE <= need < BASE_RSS_BYTES + 2**22  # + the CSV
         for budget, streams in (("1K", True), ("1G", False), (str(need - 1), True), (str(need), False)):
             args = build_parser().parse_args(["analyze", str(files[kind]), "--memory-budget", budget])
             assert (plan(args, reference, names) is not None) == streams, (kind, budget)
