@@ -57,9 +57,9 @@ def serve(args: argparse.Namespace) -> int:
         from tipover.app.worker.embedded import WorkerPool
 
         pool = WorkerPool(settings, settings.workers)
-    # the kernels, warmed in the background: the port opens meanwhile, the workers start once a
-    # plain analysis's kernels are in numba's cache (so they load them instead of each compiling)
-    threading.Thread(target=_warm_kernels, args=(pool,), name="kernel-warm-up", daemon=True).start()
+        pool.start()
+    # the numba kernels, warmed in the background: the port opens and the workers start meanwhile
+    threading.Thread(target=_warm_kernels, name="kernel-warm-up", daemon=True).start()
     base, note = link_base(settings.public_url, args.host, args.port)
     live = _start_live_viewer(app, base) if settings.live_viewer else None
     stop = threading.Event()
@@ -101,40 +101,45 @@ def serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warm_kernels(pool) -> None:  # type: ignore[no-untyped-def]
-    """``tipover warm-up`` in the API process, off its threads that serve requests: every
-    kernel loaded (or, on an empty numba cache, compiled and cached) before the first request
-    needs it (``POST /advice`` computes in this process), and the worker ``pool`` (None: none)
-    started as soon as a plain analysis's kernels are cached: on an empty cache one compile
-    instead of one per worker, and with a warm one (``make``, the Docker image) no wait.  A
-    failing warm-up is logged and still starts the pool."""
+def _warm_kernels() -> None:
+    """The numba kernels warmed in the background, off the threads that serve requests:
+    ``tipover warm-up`` as a child process at the workers' niceness (on an empty numba cache it
+    compiles for a minute: there it holds neither this process's GIL nor the cores ahead of the
+    workers), then the same in this process, now all loaded from the cache (~1 s), so that the
+    first ``POST /advice`` (computed in this process) pays no compile or load.  The workers' own
+    analysis path is compiled ahead (C) and needs none of it.  A failure is logged: the kernels
+    then compile on first use."""
     import logging
+    import os
+    import subprocess
     import time
 
+    from tipover.app.worker.process import NICE
+
     log = logging.getLogger("tipover")
-    started = False
-
-    def start() -> None:
-        nonlocal started
-        if pool is not None and not started:
-            started = True
-            pool.start()
-
     t0 = time.monotonic()
     try:
+        child = subprocess.Popen(
+            [sys.executable, "-m", "tipover.core.cli", "warm-up"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        os.setpriority(os.PRIO_PROCESS, child.pid, NICE)
+        _, err = child.communicate()
+        if child.returncode != 0:
+            log.error("tipover warm-up exited %s: %s", child.returncode, err[-2000:])
+            return
         from tipover.core.cli.warmup import warm_up as warm_kernels
 
-        report = warm_kernels(ready=start)
+        report = warm_kernels()
         compiled = sum(c for _, c, _ in report.kernels.values())
         print(
-            f"kernels ready in {time.monotonic() - t0:.1f} s ({compiled} signature(s) compiled, "
-            "the rest loaded from numba's cache)",
+            f"kernels warm in {time.monotonic() - t0:.1f} s (numba cache; {compiled} compiled here)",
             flush=True,
         )
     except Exception:
         log.exception("warming up the kernels failed; they compile on first use")
-    finally:
-        start()
 
 
 def _exit_on_sigterm(signum: int, frame: object) -> None:

@@ -128,7 +128,7 @@ def _trajectory(system: Any, **extra: Any) -> Any:
 
 def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
     """The warm-up's steps, each a real call of the engine on tiny inputs: what the first
-    ``tipover analyze`` and a service worker need first (:data:`READY_AFTER`), then every other kind
+    ``tipover analyze`` and a service worker need first, then every other kind
     of input (payloads, a floor slope, a per-sample attitude, each platform path, parameter
     spreads), the advisor, identification and the workers' warm-up."""
     from tipover.core import analysis
@@ -223,23 +223,14 @@ def steps(system: Any, params: Any) -> list[tuple[str, Callable[[], object]]]:
     ]
 
 
-READY_AFTER = 3
-"""The first steps of :func:`steps` hold what an analysis worker needs (a plain analysis, the
-workers' own :func:`core.analysis.warm_up` and the advice the service computes with every
-analysis, ``app.analyses.compute.advice``): ``warm_up(ready=...)`` calls ``ready`` after them."""
-
-
 def warm_up(
     system: Any = None,
     params: Any = None,
     *,
-    ready: Callable[[], None] | None = None,
     progress: Callable[[str, float], None] | None = None,
 ) -> WarmUpReport:
-    """Run :func:`steps` (the default system and its parameters when None).  ``ready`` is
-    called once the kernels of a plain analysis are in the cache (after :data:`READY_AFTER`
-    steps; e.g. to start worker processes that then load rather than compile them);
-    ``progress`` with each step's name and seconds.  Returns what was compiled and loaded."""
+    """Run :func:`steps` (the default system and its parameters when None); ``progress`` is
+    called with each step's name and seconds.  Returns what was compiled and loaded."""
     from tipover.core.model.system import load_system
     from tipover.core.parameters.parameter_set import load_parameters
 
@@ -248,14 +239,12 @@ def warm_up(
     system = system if system is not None else load_system()
     params = params if params is not None else load_parameters(None, system)
     report.steps.append(("import and load the system", time.perf_counter() - t0))
-    for i, (name, run) in enumerate(steps(system, params)):
+    for name, run in steps(system, params):
         t0 = time.perf_counter()
         run()
         report.steps.append((name, time.perf_counter() - t0))
         if progress is not None:
             progress(name, report.steps[-1][1])
-        if i + 1 == READY_AFTER and ready is not None:
-            ready()
     counts, signatures = cache_counts(), kernel_signatures()
     report.kernels = {n: (*counts[n], len(signatures[n])) for n in counts}
     return report
