@@ -16,8 +16,9 @@
  */
 #include "recursion.h"
 
-#define JB 4 /* columns of K per block of the projection */
+#define JB 3 /* columns of K per block of the projection (3 x RG accumulators and the rows in registers) */
 #define RG 3 /* rows projected together */
+#define RMAX 6 /* rows at most: the lines B span H's row space, of dimension <= 6 (or m <= 6 edges) */
 
 /* Body b's ten entries of each line's regressor row, a[(10 i + k) R + u] for the R lines B
  * (R, 6) [h_f h_m] in S_0 (m-weighted N m per N, N m): the coefficients of l_f . F_i + l_m . M_i
@@ -70,19 +71,20 @@ static inline __attribute__((always_inline)) void to_body_frame(const double *TT
     }
 }
 
-/* z[u][t] = sum_{s >= s0} Kb[s][t] g[s][u0 + u] for G rows and the JB columns of one block of
- * K^T: Kb (q, JB) the block, scaled and zero where K is (left of its diagonal, past its rank);
- * g (q, R) the coordinates of the R rows; z (RG, JB). */
+/* z[u][t] = sum_{s >= s0} Kb[s][t] a[columns[s]][u0 + u] for G rows and the JB columns of one
+ * block of K^T: Kb (q, JB) the block, scaled and zero where K is (left of its diagonal, past
+ * its rank); a (10 nb, R) the rows' regressor entries, columns (q) the coordinates' entries;
+ * z (RG, JB). */
 static inline __attribute__((always_inline)) void project_block(const double *Kb, int64_t s0, int64_t q,
-                                                               const vd *g, int64_t R, int64_t u0, int G,
-                                                               vd z[RG][JB]) {
+                                                               const vd *a, const int64_t *columns, int64_t R,
+                                                               int64_t u0, int G, vd z[RG][JB]) {
     vd acc[RG][JB];
     for (int u = 0; u < G; u++)
         for (int t = 0; t < JB; t++) acc[u][t] = splat(0.0);
     for (int64_t s = s0; s < q; s++) {
-        const vd *gs = g + s * R + u0;
+        const vd *gs = a + columns[s] * R + u0;
         for (int t = 0; t < JB; t++) {
-            vd k = splat(Kb[JB * s + t]);
+            double k = Kb[t * q + s]; /* broadcast from memory (a splat() here compiles to two shuffles) */
             for (int u = 0; u < G; u++) acc[u][t] = acc[u][t] + k * gs[u];
         }
     }
@@ -90,34 +92,36 @@ static inline __attribute__((always_inline)) void project_block(const double *Kb
         for (int t = 0; t < JB; t++) z[u][t] = acc[u][t];
 }
 
-/* The Gram matrix of the R projected rows, gram[p] for the pairs p = (u, v), u <= v, in row
- * order ((0,0), (0,1), .., (1,1), ..), or with `full` 0 the diagonal only (gram[u] = |z_u|^2);
- * g (q, R) the coordinates, Kp (nblk, q, JB) the blocks of K^T, r its rank; z (R, RG, JB)
- * a buffer. */
-static inline __attribute__((always_inline)) void gram_rows(const double *Kp, int64_t q, int64_t r, const vd *g,
-                                                           int64_t R, int full, vd (*z)[JB], vd *gram) {
+/* The Gram matrix of the R (<= RMAX) projected rows, gram[p] for the pairs p = (u, v), u <= v,
+ * in row order ((0,0), (0,1), .., (1,1), ..), or with `full` 0 the diagonal only (gram[u] =
+ * |z_u|^2); a, columns as project_block, Kp (nblk, q, JB) the blocks of K^T, r its rank.  Inlined
+ * with R a constant (the common R = 3), the Gram stays in registers. */
+static inline __attribute__((always_inline)) void gram_rows(const double *Kp, int64_t q, int64_t r, const vd *a,
+                                                           const int64_t *columns, int64_t R, int full,
+                                                           vd *gram) {
     int64_t np = full ? R * (R + 1) / 2 : R;
-    for (int64_t p = 0; p < np; p++) gram[p] = splat(0.0);
+    vd z[RMAX + RG][JB], gr[RMAX * (RMAX + 1) / 2];
+    for (int64_t p = 0; p < np; p++) gr[p] = splat(0.0);
     for (int64_t j0 = 0; j0 < r; j0 += JB) {
         const double *Kb = Kp + j0 * q; /* block j0 / JB: q x JB */
         for (int64_t u0 = 0; u0 < R; u0 += RG) {
             int64_t G = R - u0 < RG ? R - u0 : RG;
-            vd(*zu)[JB] = z + u0;
-            if (G == 3) project_block(Kb, j0, q, g, R, u0, 3, (vd(*)[JB])zu);
-            else if (G == 2) project_block(Kb, j0, q, g, R, u0, 2, (vd(*)[JB])zu);
-            else project_block(Kb, j0, q, g, R, u0, 1, (vd(*)[JB])zu);
+            if (G == 3) project_block(Kb, j0, q, a, columns, R, u0, 3, z + u0);
+            else if (G == 2) project_block(Kb, j0, q, a, columns, R, u0, 2, z + u0);
+            else project_block(Kb, j0, q, a, columns, R, u0, 1, z + u0);
         }
         int64_t nt = r - j0 < JB ? r - j0 : JB;
         for (int64_t t = 0; t < nt; t++) {
             if (!full) {
-                for (int64_t u = 0; u < R; u++) gram[u] = gram[u] + z[u][t] * z[u][t];
+                for (int64_t u = 0; u < R; u++) gr[u] = gr[u] + z[u][t] * z[u][t];
                 continue;
             }
             int64_t p = 0;
             for (int64_t u = 0; u < R; u++)
-                for (int64_t v = u; v < R; v++, p++) gram[p] = gram[p] + z[u][t] * z[v][t];
+                for (int64_t v = u; v < R; v++, p++) gr[p] = gr[p] + z[u][t] * z[v][t];
         }
     }
+    for (int64_t p = 0; p < np; p++) gram[p] = gr[p];
 }
 
 /* Var M_e (N, m), (N m)^2, for samples [lo, hi): the tree and the motion of S_0 as
@@ -144,18 +148,16 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
         if (columns[s] / 10 + 1 > n_used) n_used = columns[s] / 10 + 1;
     size_t nbs = (size_t)(nb > 0 ? nb : 1);
     body *bs = NULL;
-    vd *a = NULL, *g = NULL, *gr = NULL, (*z)[JB] = NULL;
+    vd *a = NULL, gr[RMAX * (RMAX + 1) / 2];
     double *Kp = calloc((size_t)(nblk * nq * JB + 1), sizeof(double));
     double *coef = malloc((size_t)(m * np + 1) * sizeof(double));
     char *needed = calloc(nbs, 1);
     placement *pls = malloc(nbs * sizeof(placement));
     int fail = !Kp || !coef || !needed || !pls || posix_memalign((void **)&bs, 64, nbs * sizeof(body)) ||
                posix_memalign((void **)&a, 64, (10 * nbs * (size_t)R + 1) * sizeof(vd)) ||
-               posix_memalign((void **)&g, 64, ((size_t)(nq * R) + 1) * sizeof(vd)) ||
-               posix_memalign((void **)&gr, 64, ((size_t)np + 1) * sizeof(vd)) ||
-               posix_memalign((void **)&z, 64, ((size_t)(R + RG)) * sizeof(*z));
+               R < 1 || R > RMAX;
     if (fail) {
-        free(Kp), free(coef), free(needed), free(pls), free(bs), free(a), free(g), free(gr), free(z);
+        free(Kp), free(coef), free(needed), free(pls), free(bs), free(a);
         return -1;
     }
     for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, pls + i);
@@ -163,7 +165,7 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
     /* K^T by blocks of JB rows, each (nq, JB) s-major, the scale folded in: Kp[b][s][t] =
      * KT[JB b + t][s] scale[s] (zero past the rank) */
     for (int64_t j = 0; j < r; j++)
-        for (int64_t s = 0; s < nq; s++) Kp[(j / JB) * nq * JB + JB * s + j % JB] = KT[j * nq + s] * scale[s];
+        for (int64_t s = 0; s < nq; s++) Kp[j * nq + s] = KT[j * nq + s] * scale[s];
     /* Var M_e = sum_p coef[e][p] gram[p]: Lam_eu Lam_ev, twice off the diagonal */
     for (int64_t e = 0; e < m && full; e++) {
         int64_t p = 0;
@@ -190,9 +192,8 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
             regressor_rows(b, R, B, a + 10 * R * i);
             if (aligned[i]) to_body_frame(TT + 100 * i, R, a + 10 * R * i);
         }
-        for (int64_t s = 0; s < nq; s++)
-            for (int64_t u = 0; u < R; u++) g[s * R + u] = a[columns[s] * R + u];
-        gram_rows(Kp, nq, r, g, R, full, z, gr);
+        if (R == 3 && full) gram_rows(Kp, nq, r, a, columns, 3, 1, gr); /* rho = 3: a planar polygon */
+        else gram_rows(Kp, nq, r, a, columns, R, full, gr);
         for (int64_t e = 0; e < m; e++) {
             vd var = full ? coef[e * np] * gr[0] : gr[e];
             for (int64_t p = 1; p < np && full; p++) var = var + coef[e * np + p] * gr[p];
@@ -200,6 +201,6 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
             for (int64_t l = 0; l < nl; l++) out[(k0 + l) * m + e] = var[l];
         }
     }
-    free(Kp), free(coef), free(needed), free(pls), free(bs), free(a), free(g), free(gr), free(z);
+    free(Kp), free(coef), free(needed), free(pls), free(bs), free(a);
     return 0;
 }
