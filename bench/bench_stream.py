@@ -1,6 +1,6 @@
 """Streaming long logs (issue 17): ``tipover analyze --stream`` on a 10^8-sample Parquet file.
 
-Run:  .venv/bin/python bench/bench_stream.py [--samples 1e8] [--compare 1e6] [--threads 2]
+Run:  .venv/bin/python bench/bench_stream.py [--samples 1e8] [--compare 1e6] [--csv-samples 1e7] [--threads 2]
 
 Writes ``bench/data/stream_<N>.parquet`` (git-ignored; once, reused): t and the six joint
 positions of the built-in Roberta at 1 kHz, float64, uncompressed (56 bytes a sample: 5.6 GB
@@ -10,8 +10,9 @@ analysis.  Then runs, under GNU time (``/usr/bin/time -f %M``, peak RSS)::
 
     tipover analyze FILE --stream --summary S.json --out TL.parquet
 
-and prints wall time, samples/s end to end and peak RSS; and, on ``--compare`` samples, the
-streaming and the in-memory analysis side by side (wall, RSS, summary and timeline equal).
+and prints wall time, samples/s end to end and peak RSS (also for ``--csv-samples`` of the same
+motion as CSV, ``bench/data/stream_<N>.csv``); and, on ``--compare`` samples, the streaming and
+the in-memory analysis side by side, Parquet and CSV in (wall, RSS, summary and timeline equal).
 NUMBA_NUM_THREADS is set to ``--threads``.  Prints Markdown lines for bench/RESULTS.md.
 """
 
@@ -78,8 +79,25 @@ def run(args: list[str], threads: int) -> tuple[float, int]:
     return wall, int(r.stderr.strip().splitlines()[-1]) * 1024
 
 
-def stream_run(n: int, threads: int) -> None:
-    path = make_file(n)
+def make_csv(n: int) -> Path:
+    """The same samples as CSV (pyarrow's writer, shortest round-trip decimals), written once."""
+    import pyarrow.csv as pa_csv
+
+    path = DATA / f"stream_{n}.csv"
+    if path.exists():
+        return path
+    tmp = path.with_suffix(".part")
+    pf = pq.ParquetFile(make_file(n))
+    with pa_csv.CSVWriter(tmp, pf.schema_arrow) as w:
+        for batch in pf.iter_batches(batch_size=ROWS_PER_WRITE):
+            w.write_batch(batch)
+    os.replace(tmp, path)
+    print(f"wrote {path} ({path.stat().st_size / 1e9:.2f} GB)")
+    return path
+
+
+def stream_run(n: int, threads: int, csv: bool = False) -> None:
+    path = make_csv(n) if csv else make_file(n)
     out = DATA / f"stream_{n}_timeline.parquet"
     summary = DATA / f"stream_{n}_summary.json"
     args = ["analyze", str(path), "--stream", "--summary", str(summary), "--out", str(out)]
@@ -87,36 +105,46 @@ def stream_run(n: int, threads: int) -> None:
     s = json.loads(summary.read_text())
     print(f"command: NUMBA_NUM_THREADS={threads} /usr/bin/time -f %M tipover {' '.join(args)}")
     print(
-        f"| {n:.0e} samples, streaming, {threads} threads | {wall:.1f} s | {n / wall / 1e6:.2f} M samples/s "
+        f"| {n:.0e} samples of {path.suffix[1:]}, streaming, {threads} threads | {wall:.1f} s "
+        f"| {n / wall / 1e6:.2f} M samples/s "
         f"| {rss / 2**30:.2f} GiB peak RSS | {len(s['unstable_intervals'])} unstable intervals |"
     )
     out.unlink(missing_ok=True)
 
 
 def compare(n: int, threads: int) -> None:
-    """Streaming against in-memory on n samples: time, RSS, and equal results."""
-    path = make_file(n)
-    rows = []
-    outs = {}
-    for mode, extra in (("in memory", []), ("streaming", ["--stream"])):
-        out, summary = DATA / f"cmp_{mode[:2]}.parquet", DATA / f"cmp_{mode[:2]}.json"
-        wall, rss = run(["analyze", str(path), *extra, "--summary", str(summary), "--out", str(out)], threads)
-        outs[mode] = (pq.read_table(out), json.loads(summary.read_text()))
-        rows.append(f"| {n:.0e} samples, {mode}, {threads} threads | {wall:.2f} s | {rss / 2**20:.0f} MiB |")
-        out.unlink()
-        summary.unlink()
-    same = outs["in memory"][1] == outs["streaming"][1] and outs["in memory"][0].equals(outs["streaming"][0])
-    print("\n".join(rows))
-    print(f"summary and timeline equal: {same}")
+    """Streaming against in-memory on n samples, Parquet and CSV in: time, RSS, equal results."""
+    for path in (make_file(n), make_csv(n)):
+        rows = []
+        outs = {}
+        for mode, extra in (("in memory", ["--memory-budget", "1T"]), ("streaming", ["--stream"])):
+            out, summary = DATA / f"cmp_{mode[:2]}.parquet", DATA / f"cmp_{mode[:2]}.json"
+            args = ["analyze", str(path), *extra, "--summary", str(summary), "--out", str(out)]
+            wall, rss = run(args, threads)
+            outs[mode] = (pq.read_table(out), json.loads(summary.read_text()))
+            rows.append(
+                f"| {n:.0e} samples of {path.suffix[1:]}, {mode}, {threads} threads | {wall:.2f} s "
+                f"| {rss / 2**20:.0f} MiB |"
+            )
+            out.unlink()
+            summary.unlink()
+        a, b = outs["in memory"], outs["streaming"]
+        print("\n".join(rows))
+        print(f"{path.name}: summary and timeline equal: {a[1] == b[1] and a[0].equals(b[0])}")
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     p.add_argument("--samples", type=float, default=1e8)
     p.add_argument("--compare", type=float, default=1e6, help="samples of the streaming/in-memory comparison")
+    p.add_argument(
+        "--csv-samples", type=float, default=1e7, help="samples of the streaming CSV run (0: none)"
+    )
     p.add_argument("--threads", type=int, default=2)
     a = p.parse_args()
     compare(int(a.compare), a.threads)
+    if a.csv_samples:
+        stream_run(int(a.csv_samples), a.threads, csv=True)
     stream_run(int(a.samples), a.threads)
 
 
