@@ -71,10 +71,10 @@ static inline __attribute__((always_inline)) void to_body_frame(const double *TT
     }
 }
 
-/* z[u][t] = sum_{s >= s0} Kb[s][t] a[columns[s]][u0 + u] for G rows and the JB columns of one
- * block of K^T: Kb (q, JB) the block, scaled and zero where K is (left of its diagonal, past
- * its rank); a (10 nb, R) the rows' regressor entries, columns (q) the coordinates' entries;
- * z (RG, JB). */
+/* z[u][t] = sum_{s >= s0} Kb[t][s] a[columns[s]][u0 + u] for G rows and the JB columns of one
+ * block of K: Kb (JB, q) rows of K^T, scaled, zero where K is (left of its diagonal, past its
+ * rank); a (10 nb, R) the rows' regressor entries, columns (q) the coordinates' entries (the
+ * scale is in Kb); z (RG, JB). */
 static inline __attribute__((always_inline)) void project_block(const double *Kb, int64_t s0, int64_t q,
                                                                const vd *a, const int64_t *columns, int64_t R,
                                                                int64_t u0, int G, vd z[RG][JB]) {
@@ -94,8 +94,9 @@ static inline __attribute__((always_inline)) void project_block(const double *Kb
 
 /* The Gram matrix of the R (<= RMAX) projected rows, gram[p] for the pairs p = (u, v), u <= v,
  * in row order ((0,0), (0,1), .., (1,1), ..), or with `full` 0 the diagonal only (gram[u] =
- * |z_u|^2); a, columns as project_block, Kp (nblk, q, JB) the blocks of K^T, r its rank.  Inlined
- * with R a constant (the common R = 3), the Gram stays in registers. */
+ * |z_u|^2); a, columns as project_block, Kp (r', q) K^T scaled (r' = r rounded up to whole
+ * blocks, zero rows past r), r its rank.  Inlined with R a constant, the Gram stays in
+ * registers. */
 static inline __attribute__((always_inline)) void gram_rows(const double *Kp, int64_t q, int64_t r, const vd *a,
                                                            const int64_t *columns, int64_t R, int full,
                                                            vd *gram) {
@@ -122,6 +123,22 @@ static inline __attribute__((always_inline)) void gram_rows(const double *Kp, in
         }
     }
     for (int64_t p = 0; p < np; p++) gram[p] = gr[p];
+}
+
+/* The rows' regressor entries a (10 nb, R) of the bodies with a coordinate (needed), from the
+ * bodies' motions and poses bs, and their Gram matrix gram as gram_rows.  Inlined with R a
+ * constant, the rows' indices are too. */
+static inline __attribute__((always_inline)) void rows_gram(const body *bs, int64_t n_used, const char *needed,
+                                                           const int64_t *aligned, const double *TT, int64_t R,
+                                                           const double *B, const double *Kp, int64_t nq,
+                                                           int64_t r, const int64_t *columns, int full, vd *a,
+                                                           vd *gram) {
+    for (int64_t i = 0; i < n_used; i++) {
+        if (!needed[i]) continue;
+        regressor_rows(bs + i, R, B, a + 10 * R * i);
+        if (aligned[i]) to_body_frame(TT + 100 * i, R, a + 10 * R * i);
+    }
+    gram_rows(Kp, nq, r, a, columns, R, full, gram);
 }
 
 /* Var M_e (N, m), (N m)^2, for samples [lo, hi): the tree and the motion of S_0 as
@@ -162,8 +179,8 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
     }
     for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, pls + i);
     for (int64_t s = 0; s < nq; s++) needed[columns[s] / 10] = 1;
-    /* K^T by blocks of JB rows, each (nq, JB) s-major, the scale folded in: Kp[b][s][t] =
-     * KT[JB b + t][s] scale[s] (zero past the rank) */
+    /* K^T with the scale folded in, Kp[j][s] = KT[j][s] scale[s], and zero rows up to a whole
+     * number of blocks */
     for (int64_t j = 0; j < r; j++)
         for (int64_t s = 0; s < nq; s++) Kp[j * nq + s] = KT[j * nq + s] * scale[s];
     /* Var M_e = sum_p coef[e][p] gram[p]: Lam_eu Lam_ev, twice off the diagonal */
@@ -172,10 +189,11 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
         for (int64_t u = 0; u < R; u++)
             for (int64_t v = u; v < R; v++, p++) coef[e * np + p] = (u == v ? 1.0 : 2.0) * Lam[e * R + u] * Lam[e * R + v];
     }
+    vd R0[9], o0[3] = {{0}}; /* the pose of S_0 */
+    for (int j = 0; j < 9; j++) R0[j] = splat(j % 4 == 0 ? 1.0 : 0.0);
     for (int64_t k0 = lo; k0 < hi; k0 += VL) {
         int64_t nl = hi - k0 < VL ? hi - k0 : VL;
-        vd w_0[3] = {{0}}, dw_0[3] = {{0}}, dv_0[3] = {{0}}, R0[9], o0[3] = {{0}};
-        for (int j = 0; j < 9; j++) R0[j] = splat(j % 4 == 0 ? 1.0 : 0.0);
+        vd w_0[3] = {{0}}, dw_0[3] = {{0}}, dv_0[3] = {{0}};
         for (int64_t l = 0; l < nl; l++) {
             int64_t row = 3 * (k0 + l) * base_stride;
             for (int j = 0; j < 3; j++) w_0[j][l] = w0[row + j], dw_0[j][l] = dw0[row + j], dv_0[j][l] = dv0[row + j];
@@ -188,12 +206,11 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
             const body *par = parent[i] < 0 ? NULL : bs + parent[i];
             motion_step(par ? par->w : w_0, par ? par->dw : dw_0, par ? par->dv : dv_0, pls + i, kind[i], b, v, acc);
             pose_step(par ? par->R : R0, par ? par->o : o0, pls + i, kind[i], b);
-            if (!needed[i]) continue;
-            regressor_rows(b, R, B, a + 10 * R * i);
-            if (aligned[i]) to_body_frame(TT + 100 * i, R, a + 10 * R * i);
         }
-        if (R == 3 && full) gram_rows(Kp, nq, r, a, columns, 3, 1, gr); /* rho = 3: a planar polygon */
-        else gram_rows(Kp, nq, r, a, columns, R, full, gr);
+        if (R == 3 && full) /* rho = 3: a planar polygon */
+            rows_gram(bs, n_used, needed, aligned, TT, 3, B, Kp, nq, r, columns, 1, a, gr);
+        else
+            rows_gram(bs, n_used, needed, aligned, TT, R, B, Kp, nq, r, columns, full, a, gr);
         for (int64_t e = 0; e < m; e++) {
             vd var = full ? coef[e * np] * gr[0] : gr[e];
             for (int64_t p = 1; p < np && full; p++) var = var + coef[e * np + p] * gr[p];
