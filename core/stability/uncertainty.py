@@ -57,7 +57,8 @@ def edge_moment_std(
     H = edge_map(system, params.arm_mass).H
     fixed = base is None and g_b is None
     factor = covariance_factor(params.grouping, cov.std_covariance(), fixed_base=fixed)
-    return np.sqrt(edge_moment_variance(system, H, factor, traj.q, traj.qd, traj.qdd, base, g_b=g_b))
+    var = edge_moment_variance(system, H, factor, traj.q, traj.qd, traj.qdd, base, g_b=g_b)
+    return np.sqrt(var, out=var)  # in place: no second (N, m) array
 
 
 @dataclass(frozen=True, eq=False)
