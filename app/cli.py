@@ -120,7 +120,11 @@ def _warm_kernels() -> None:
     t0 = time.monotonic()
     try:
         child = subprocess.Popen(
-            [sys.executable, "-m", "tipover.core.cli", "warm-up"],
+            [
+                sys.executable,
+                "-c",
+                f"from tipover.app.cli import warm_up_child; warm_up_child({os.getpid()})",
+            ],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             text=True,
@@ -140,6 +144,24 @@ def _warm_kernels() -> None:
         )
     except Exception:
         log.exception("warming up the kernels failed; they compile on first use")
+
+
+def warm_up_child(parent: int) -> None:
+    """``tipover warm-up`` in a child process of ``tipover serve`` (``parent``) that exits the
+    moment its parent is gone (however it ended), as the workers do: a killed server leaves no
+    compiler running behind it."""
+    import os
+    import time
+
+    from tipover.core.cli.main import main as engine_main
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+    sys.exit(engine_main(["warm-up"]))
 
 
 def _exit_on_sigterm(signum: int, frame: object) -> None:
