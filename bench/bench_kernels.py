@@ -61,7 +61,7 @@ MODULES = {
         "parameters": "tipover.core.parameters.parameter_set",
         "readers": "tipover.core.motion.readers",
         "payload": "tipover.core.model.payload",
-        "band": "tipover.core.kernels",
+        "band": "tipover.core.edge_kernels",
     },
     "old": {  # names as strings: nothing here imports the generic name at the top level
         "dynamics": "core.dynamics",

@@ -127,10 +127,12 @@ def edge_moment_variance(
     m = H.shape[0]
     if H.shape != (m, 6):
         raise ValueError(f"expected H of shape (m, 6), got {H.shape}")
+    if m == 0:
+        return np.zeros((N, 0))
     # H = Lam B with B a basis of its row space: 3 rows for a horizontal polygon (its edges are
     # lines of one plane), so the kernel works on 3 "edges" and maps them to the m edges
     U, S, Vt = np.linalg.svd(H, full_matrices=False)
-    rho = max(int(np.sum(S > ROW_SPACE_TOL * S[0])), 1) if m else 0
+    rho = max(int(np.sum(S > ROW_SPACE_TOL * S[0])), 1)
     gram = int(rho < m)
     B, Lam = (f64(S[:rho, None] * Vt[:rho]), f64(U[:, :rho])) if gram else (H, np.zeros((m, 0)))
     R = B.shape[0]

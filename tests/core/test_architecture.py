@@ -24,7 +24,7 @@ ALLOWED = {
     "ruamel",
 }
 LAYERS = [
-    {"errors", "frames", "jsonfile", "kernels", "edge_kernels", "engine"},
+    {"errors", "frames", "jsonfile", "edge_kernels", "engine"},
     {"model"},
     {"motion"},
     {"mechanics"},

@@ -142,14 +142,3 @@ def test_numeric_grouping_of_random_arm_is_exact(n):
 def test_shape_errors_say_what_was_expected(roberta, reference):
     with pytest.raises(ValueError, match=r"expected `q` of shape \(N, 6\), got \(4, 5\)"):
         base_wrench(roberta, reference.p_std, np.zeros((4, 5)), np.zeros((4, 5)), np.zeros((4, 5)))
-
-
-@pytest.mark.parametrize("scale", [1e-9, 1.0, 30.0, 1e4, 2e5])
-def test_kernel_sincos_within_one_ulp_of_libm(scale):
-    from tipover.core.kernels import sincos
-
-    rng = np.random.default_rng(int(scale) + 1)
-    x = np.r_[rng.uniform(-scale, scale, 4000), 0.0, -0.0, np.pi / 4, -np.pi / 2, 3 * np.pi / 4]
-    sc = np.array([sincos(v) for v in x])
-    assert np.abs(sc[:, 0] - np.sin(x)).max() <= 2.3e-16
-    assert np.abs(sc[:, 1] - np.cos(x)).max() <= 2.3e-16

@@ -1,8 +1,8 @@
-"""numba's cache cannot go stale across files: every compiled function of core is defined in one
-of the kernel files, core/kernels.py (the tree recursion) and core/edge_kernels.py (the polygon's
-edges), each importing nothing but numpy, numba and math (numba's on-disk cache keys a kernel on
-its own file only, so a helper inlined from another file could change without the caller being
-recompiled)."""
+"""numba's cache cannot go stale across files: every numba function of core is defined in the
+kernel file core/edge_kernels.py (the polygon's edges: the band, Force-Angle and ZMP), importing
+nothing but numpy, numba and math (numba's on-disk cache keys a kernel on its own file only, so a
+helper inlined from another file could change without the caller being recompiled).  The kernels
+that walk the tree are C (core/native/, tests/core/test_engine.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import pytest
 import tipover.core
 
 CORE = Path(tipover.core.__file__).parent
-KERNEL_FILES = ("kernels.py", "edge_kernels.py")
+KERNEL_FILES = ("edge_kernels.py",)
 KERNELS = {f"tipover.core.{name.removesuffix('.py')}" for name in KERNEL_FILES}
 
 
