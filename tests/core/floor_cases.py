@@ -61,12 +61,17 @@ class StillRobot:
         """Closed form: the smallest tilt (rad) with the downhill direction psi (rad, from x_b
         toward y_b) at which the COM's vertical crosses an edge, tan(beta_i) =
         d_i / (h d . n_i) over the edges facing downhill, and that edge (0-based)."""
+        beta = self.tipping_slopes(psi)
+        i = int(np.argmin(beta))
+        return float(beta[i]), i
+
+    def tipping_slopes(self, psi: float) -> np.ndarray:
+        """Closed form per edge (m,) rad: the tilt with the downhill direction psi at which the
+        COM's vertical crosses edge i (inf for an edge not facing downhill)."""
         n_out, d = self.edges()
         facing = n_out @ np.array([np.cos(psi), np.sin(psi)])
         with np.errstate(divide="ignore"):
-            beta = np.where(facing > 0, np.arctan(d / (self.height * facing)), np.inf)
-        i = int(np.argmin(beta))
-        return float(beta[i]), i
+            return np.where(facing > 0, np.arctan(d / (self.height * facing)), np.inf)
 
     def worst_slope(self) -> tuple[float, int]:
         """The smallest tipping slope over every direction (rad): atan(d_i / h), its edge."""

@@ -39,18 +39,21 @@ def attitude_deg(beta: float, psi: float) -> tuple[float, float]:
 
 
 def check_still(robot: StillRobot, advice) -> None:  # type: ignore[no-untyped-def]
-    worst, edge = robot.worst_slope()
+    worst, _ = robot.worst_slope()
     assert advice.max_slope_deg == pytest.approx(np.degrees(worst), rel=REL)
-    assert advice.binding["edge"] == edge + 1
-    n_out, _ = robot.edges()
+    # the binding edge: one whose own tipping slope is the worst (edges the pose's symmetry makes
+    # equally near tie to the last bits, and either is the answer)
+    n_out, d = robot.edges()
+    edge = advice.binding["edge"] - 1
+    assert d[edge] == pytest.approx(d.min(), rel=1e-12)
     assert np.radians(advice.downhill_deg) == pytest.approx(
         np.arctan2(n_out[edge, 1], n_out[edge, 0]), abs=1e-9
     )
     for name, psi in AXES.items():
-        beta, i = robot.tipping_slope(psi)
+        beta, _ = robot.tipping_slope(psi)
         entry = advice.axes[name]
         assert entry["max_slope_deg"] == pytest.approx(np.degrees(beta), rel=REL), name
-        assert entry["binding"]["edge"] == i + 1
+        assert robot.tipping_slopes(psi)[entry["binding"]["edge"] - 1] == pytest.approx(beta, rel=1e-12), name
         roll, pitch = attitude_deg(beta, psi)
         assert entry["roll_deg"] == pytest.approx(roll, abs=1e-6) and entry["pitch_deg"] == pytest.approx(
             pitch, abs=1e-6
