@@ -71,18 +71,18 @@ static inline __attribute__((always_inline)) void to_body_frame(const double *TT
     }
 }
 
-/* z[u][t] = sum_{s >= s0} Kb[t][s] a[columns[s]][u0 + u] for G rows and the JB columns of one
- * block of K: Kb (JB, q) rows of K^T, scaled, zero where K is (left of its diagonal, past its
- * rank); a (10 nb, R) the rows' regressor entries, columns (q) the coordinates' entries (the
- * scale is in Kb); z (RG, JB). */
+/* z[u][t] = sum_{s >= s0} Kb[t][s] g[s][u0 + u] for G rows and the JB columns of one block of
+ * K: Kb (JB, q) rows of K^T, scaled, zero where K is (left of its diagonal, past its rank); g
+ * (q, R) the rows' coordinates (unscaled: the scale is in Kb); z (RG, JB). */
 static inline __attribute__((always_inline)) void project_block(const double *Kb, int64_t s0, int64_t q,
-                                                               const vd *a, const int64_t *columns, int64_t R,
-                                                               int64_t u0, int G, vd z[RG][JB]) {
+                                                               const vd *g, int64_t R, int64_t u0, int G,
+                                                               vd z[RG][JB]) {
     vd acc[RG][JB];
     for (int u = 0; u < G; u++)
         for (int t = 0; t < JB; t++) acc[u][t] = splat(0.0);
+#pragma GCC unroll 2
     for (int64_t s = s0; s < q; s++) {
-        const vd *gs = a + columns[s] * R + u0;
+        const vd *gs = g + s * R + u0;
         for (int t = 0; t < JB; t++) {
             double k = Kb[t * q + s]; /* broadcast from memory (a splat() here compiles to two shuffles) */
             for (int u = 0; u < G; u++) acc[u][t] = acc[u][t] + k * gs[u];
@@ -94,12 +94,10 @@ static inline __attribute__((always_inline)) void project_block(const double *Kb
 
 /* The Gram matrix of the R (<= RMAX) projected rows, gram[p] for the pairs p = (u, v), u <= v,
  * in row order ((0,0), (0,1), .., (1,1), ..), or with `full` 0 the diagonal only (gram[u] =
- * |z_u|^2); a, columns as project_block, Kp (r', q) K^T scaled (r' = r rounded up to whole
- * blocks, zero rows past r), r its rank.  Inlined with R a constant, the Gram stays in
- * registers. */
-static inline __attribute__((always_inline)) void gram_rows(const double *Kp, int64_t q, int64_t r, const vd *a,
-                                                           const int64_t *columns, int64_t R, int full,
-                                                           vd *gram) {
+ * |z_u|^2); g as project_block, Kp (r', q) K^T scaled (r' = r rounded up to whole blocks,
+ * zero rows past r), r its rank.  Inlined with R a constant, the Gram stays in registers. */
+static inline __attribute__((always_inline)) void gram_rows(const double *Kp, int64_t q, int64_t r, const vd *g,
+                                                           int64_t R, int full, vd *gram) {
     int64_t np = full ? R * (R + 1) / 2 : R;
     vd z[RMAX + RG][JB], gr[RMAX * (RMAX + 1) / 2];
     for (int64_t p = 0; p < np; p++) gr[p] = splat(0.0);
@@ -107,12 +105,13 @@ static inline __attribute__((always_inline)) void gram_rows(const double *Kp, in
         const double *Kb = Kp + j0 * q; /* block j0 / JB: q x JB */
         for (int64_t u0 = 0; u0 < R; u0 += RG) {
             int64_t G = R - u0 < RG ? R - u0 : RG;
-            if (G == 3) project_block(Kb, j0, q, a, columns, R, u0, 3, z + u0);
-            else if (G == 2) project_block(Kb, j0, q, a, columns, R, u0, 2, z + u0);
-            else project_block(Kb, j0, q, a, columns, R, u0, 1, z + u0);
+            if (G == 3) project_block(Kb, j0, q, g, R, u0, 3, z + u0);
+            else if (G == 2) project_block(Kb, j0, q, g, R, u0, 2, z + u0);
+            else project_block(Kb, j0, q, g, R, u0, 1, z + u0);
         }
-        int64_t nt = r - j0 < JB ? r - j0 : JB;
-        for (int64_t t = 0; t < nt; t++) {
+        int nt = r - j0 < JB ? (int)(r - j0) : JB;
+        for (int t = 0; t < JB; t++) {
+            if (t >= nt) break; /* (a loop of constant length: unrolled) */
             if (!full) {
                 for (int64_t u = 0; u < R; u++) gr[u] = gr[u] + z[u][t] * z[u][t];
                 continue;
@@ -126,19 +125,21 @@ static inline __attribute__((always_inline)) void gram_rows(const double *Kp, in
 }
 
 /* The rows' regressor entries a (10 nb, R) of the bodies with a coordinate (needed), from the
- * bodies' motions and poses bs, and their Gram matrix gram as gram_rows.  Inlined with R a
- * constant, the rows' indices are too. */
+ * bodies' motions and poses bs, their coordinates g (nq, R), g[s] = a[columns[s]], and their
+ * Gram matrix gram as gram_rows.  Inlined with R a constant, the rows' indices are too. */
 static inline __attribute__((always_inline)) void rows_gram(const body *bs, int64_t n_used, const char *needed,
                                                            const int64_t *aligned, const double *TT, int64_t R,
                                                            const double *B, const double *Kp, int64_t nq,
                                                            int64_t r, const int64_t *columns, int full, vd *a,
-                                                           vd *gram) {
+                                                           vd *g, vd *gram) {
     for (int64_t i = 0; i < n_used; i++) {
         if (!needed[i]) continue;
         regressor_rows(bs + i, R, B, a + 10 * R * i);
         if (aligned[i]) to_body_frame(TT + 100 * i, R, a + 10 * R * i);
     }
-    gram_rows(Kp, nq, r, a, columns, R, full, gram);
+    for (int64_t s = 0; s < nq; s++)
+        for (int64_t u = 0; u < R; u++) g[s * R + u] = a[columns[s] * R + u];
+    gram_rows(Kp, nq, r, g, R, full, gram);
 }
 
 /* Var M_e (N, m), (N m)^2, for samples [lo, hi): the tree and the motion of S_0 as
@@ -165,16 +166,17 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
         if (columns[s] / 10 + 1 > n_used) n_used = columns[s] / 10 + 1;
     size_t nbs = (size_t)(nb > 0 ? nb : 1);
     body *bs = NULL;
-    vd *a = NULL, gr[RMAX * (RMAX + 1) / 2];
+    vd *a = NULL, *g = NULL, gr[RMAX * (RMAX + 1) / 2];
     double *Kp = calloc((size_t)(nblk * nq * JB + 1), sizeof(double));
     double *coef = malloc((size_t)(m * np + 1) * sizeof(double));
     char *needed = calloc(nbs, 1);
     placement *pls = malloc(nbs * sizeof(placement));
     int fail = !Kp || !coef || !needed || !pls || posix_memalign((void **)&bs, 64, nbs * sizeof(body)) ||
                posix_memalign((void **)&a, 64, (10 * nbs * (size_t)R + 1) * sizeof(vd)) ||
+               posix_memalign((void **)&g, 64, ((size_t)(nq * R) + 1) * sizeof(vd)) ||
                R < 1 || R > RMAX;
     if (fail) {
-        free(Kp), free(coef), free(needed), free(pls), free(bs), free(a);
+        free(Kp), free(coef), free(needed), free(pls), free(bs), free(a), free(g);
         return -1;
     }
     for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, pls + i);
@@ -208,9 +210,9 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
             pose_step(par ? par->R : R0, par ? par->o : o0, pls + i, kind[i], b);
         }
         if (R == 3 && full) /* rho = 3: a planar polygon */
-            rows_gram(bs, n_used, needed, aligned, TT, 3, B, Kp, nq, r, columns, 1, a, gr);
+            rows_gram(bs, n_used, needed, aligned, TT, 3, B, Kp, nq, r, columns, 1, a, g, gr);
         else
-            rows_gram(bs, n_used, needed, aligned, TT, R, B, Kp, nq, r, columns, full, a, gr);
+            rows_gram(bs, n_used, needed, aligned, TT, R, B, Kp, nq, r, columns, full, a, g, gr);
         for (int64_t e = 0; e < m; e++) {
             vd var = full ? coef[e * np] * gr[0] : gr[e];
             for (int64_t p = 1; p < np && full; p++) var = var + coef[e * np + p] * gr[p];
@@ -218,6 +220,6 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
             for (int64_t l = 0; l < nl; l++) out[(k0 + l) * m + e] = var[l];
         }
     }
-    free(Kp), free(coef), free(needed), free(pls), free(bs), free(a);
+    free(Kp), free(coef), free(needed), free(pls), free(bs), free(a), free(g);
     return 0;
 }
