@@ -13,7 +13,7 @@ analysis.  Then runs, under GNU time (``/usr/bin/time -f %M``, peak RSS)::
 and prints wall time, samples/s end to end and peak RSS (also for ``--csv-samples`` of the same
 motion as CSV, ``bench/data/stream_<N>.csv``); and, on ``--compare`` samples, the streaming and
 the in-memory analysis side by side, Parquet and CSV in (wall, RSS, summary and timeline equal).
-NUMBA_NUM_THREADS is set to ``--threads``.  Prints Markdown lines for bench/RESULTS.md.
+NUMBA_NUM_THREADS and TIPOVER_THREADS are set to ``--threads``.  Prints Markdown lines for bench/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -69,7 +69,7 @@ def make_file(n: int) -> Path:
 
 def run(args: list[str], threads: int) -> tuple[float, int]:
     """Wall time (s) and peak RSS (bytes) of one ``tipover`` process under GNU time."""
-    env = os.environ | {"NUMBA_NUM_THREADS": str(threads)}
+    env = os.environ | {"NUMBA_NUM_THREADS": str(threads), "TIPOVER_THREADS": str(threads)}
     cmd = ["/usr/bin/time", "-f", "%M", sys.executable, "-m", "tipover.core.cli", *args]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)

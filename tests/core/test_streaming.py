@@ -303,14 +303,21 @@ def test_cli_bad_file_streaming_leaves_no_output(tmp_path):
     assert not out.exists() and list(tmp_path.iterdir()) == [path]
 
 
-def test_thread_counts_give_the_same_results(files, tmp_path):
-    """NUMBA_NUM_THREADS 1 and 2, streaming and in memory: one summary, one timeline."""
+def test_thread_counts_give_the_same_results(tmp_path):
+    """1 and 2 kernel threads (TIPOVER_THREADS, NUMBA_NUM_THREADS), streaming and in memory:
+    one summary, one timeline.  70 000 samples and chunks of 40 000, so that 2 threads are
+    used (the engine splits no fewer than 2 x 16 384 samples)."""
+    from tipover.core.engine import MIN_PER_THREAD
+
+    t = times(70_000)
+    path = write_traj(tmp_path / "long.csv", t, motion(t))
+    assert 40_000 >= 2 * MIN_PER_THREAD
     results = set()
     for threads in ("1", "2"):
-        for extra in ([], ["--stream", "--chunk-rows", "7"]):
+        for extra in ([], ["--stream", "--chunk-rows", "40000"]):
             s, o = tmp_path / f"{threads}{len(extra)}.json", tmp_path / f"{threads}{len(extra)}.csv"
-            env = os.environ | {"NUMBA_NUM_THREADS": threads}
-            r = cli("analyze", str(files["csv"]), *extra, "--summary", str(s), "--out", str(o), env=env)
+            env = os.environ | {"NUMBA_NUM_THREADS": threads, "TIPOVER_THREADS": threads}
+            r = cli("analyze", str(path), *extra, "--summary", str(s), "--out", str(o), env=env)
             assert r.returncode == 0, r.stderr
             results.add((s.read_bytes(), o.read_bytes()))
     assert len(results) == 1
