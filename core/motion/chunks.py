@@ -16,7 +16,9 @@ Only the joint columns stream: platform, payload and attitude columns are report
 from __future__ import annotations
 
 import os
+from collections import deque
 from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,8 @@ from tipover.core.motion.trajectory import _QUANTITIES
 READ_BYTES = 16 << 20
 """Bytes of CSV text read from the file at a time; it is parsed in pieces of about
 ``core.motion.csv_reader._SCAN_BLOCK`` (4 MiB, ~3 * 10^4 rows of t and 6 joints)."""
+PARSE_THREADS = 2
+"""CSV pieces parsed at once (pyarrow parses without the GIL)."""
 PARQUET_BATCH_ROWS = 1 << 18
 """Rows per Parquet record batch read."""
 _HEADER_BYTES = 1 << 20
@@ -131,9 +135,46 @@ class ChunkSource:
     def _csv(self) -> Iterator[Piece]:
         """CSV text in the pieces the whole-file reader diagnoses a bad file in (each ends after
         the first newline ``_SCAN_BLOCK`` bytes past its start, :func:`core.motion.csv_reader._blocks`),
-        parsed by pyarrow as the whole file is; the first bad piece is diagnosed as there."""
+        parsed by pyarrow as the whole file is (``PARSE_THREADS`` pieces at a time, in order);
+        the first bad piece is diagnosed as there."""
         self._csv_pieces.clear()
-        rows, lines, offset = 0, self.header_line + 1, self.data_offset
+        rows, lines = 0, self.header_line + 1
+
+        def parse(piece: bytes) -> tuple[pa.Table | None, str, int]:
+            try:
+                table = _parse_numbers(pa.py_buffer(piece), self.names)
+                bad = any(column.null_count for column in table.columns)
+                return (None if bad else table), "empty cell", piece.count(b"\n")
+            except pa.ArrowException as err:
+                return None, str(err), piece.count(b"\n")
+
+        with ThreadPoolExecutor(PARSE_THREADS) as pool:
+            ahead: deque[tuple[bytes, int, Future[tuple[pa.Table | None, str, int]]]] = deque()
+            texts = self._csv_texts()
+            while True:
+                for piece, offset in texts:
+                    ahead.append((piece, offset, pool.submit(parse, piece)))
+                    if len(ahead) > PARSE_THREADS:
+                        break
+                if not ahead:
+                    break
+                piece, offset, future = ahead.popleft()
+                table, reason, n_lines = future.result()
+                self._csv_pieces.append((rows, offset, len(piece), lines))
+                if table is None:
+                    for _, _, later in ahead:
+                        later.cancel()
+                    raise _diagnose_csv(pa.py_buffer(piece), lines, self.names, self.source, reason)
+                if table.num_rows:
+                    yield self._arrays(table, rows)
+                rows += table.num_rows
+                lines += n_lines
+        if rows == 0:
+            raise _no_rows_error(self.source, self.header_line)
+
+    def _csv_texts(self) -> Iterator[tuple[bytes, int]]:
+        """The data's pieces (see :meth:`_csv`) and the file offset of each."""
+        offset = self.data_offset
         text = b""
         with open(self.path, "rb") as f:
             f.seek(offset)
@@ -146,22 +187,8 @@ class ChunkSource:
                     text += more
                     continue
                 piece, text = (text, b"") if cut == 0 else (text[:cut], text[cut:])
-                data = pa.py_buffer(piece)
-                self._csv_pieces.append((rows, offset, len(piece), lines))
-                try:
-                    table = _parse_numbers(data, self.names)
-                    bad, reason = any(column.null_count for column in table.columns), "empty cell"
-                except pa.ArrowException as err:
-                    bad, reason = True, str(err)
-                if bad:
-                    raise _diagnose_csv(data, lines, self.names, self.source, reason)
-                if table.num_rows:
-                    yield self._arrays(table, rows)
-                rows += table.num_rows
-                lines += piece.count(b"\n")
+                yield piece, offset
                 offset += len(piece)
-        if rows == 0:
-            raise _no_rows_error(self.source, self.header_line)
 
     def _parquet(self) -> Iterator[Piece]:
         """Record batches of ``PARQUET_BATCH_ROWS``, each column checked as the whole-file
