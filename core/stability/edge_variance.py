@@ -144,8 +144,8 @@ def edge_moment_variance(
     tree = system.tree
     TT = f64(tree.std_to_kernel.transpose(0, 2, 1))
     out = np.empty((N, m))
-    arrays = (q, qd, qdd, i64(parent), i64(kind), i64(coord), f64(mult), f64(off), f64(Rp), f64(pp))
-    arrays += base_rows
+    tree_arrays = (q, qd, qdd, i64(parent), i64(kind), i64(coord), f64(mult), f64(off), f64(Rp), f64(pp))
+    arrays = (*tree_arrays, *base_rows)
     head = (*map(ptr, arrays), int(base_rows[0].shape[0] > 1))
     aligned = i64(tree.aligned)
     keep = (arrays, H, B, Lam, columns, scale, KT, aligned, TT)  # alive while the kernel reads them
