@@ -16,7 +16,7 @@
  */
 #include "recursion.h"
 
-#define JB 3 /* columns of K per block of the projection (3 x RG accumulators and the rows in registers) */
+#define JB 3 /* columns of K per block of the projection (JB x RG accumulators, RG rows in registers) */
 #define RG 3 /* rows projected together */
 #define RMAX 6 /* rows at most: the lines B span H's row space, of dimension <= 6 (or m <= 6 edges) */
 
@@ -151,7 +151,7 @@ static inline __attribute__((always_inline)) void rows_gram(const body *bs, int6
  * Var M_e = |K^T a_sel|^2 with a_sel[s] = a_e[columns[s]] scale[s]; aligned (nb) int64 and TT
  * (nb, 10, 10) the bodies whose kernel frame is not their own and its map (the coordinates
  * are of parameters in the bodies' own frames).  A variance that rounds below 0 is 0.
- * Returns 0, or -1 out of memory. */
+ * Returns 0, or -1 out of memory (or R outside 1 .. RMAX). */
 CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, const double *q, const double *qd,
                                 const double *qdd, const int64_t *parent, const int64_t *kind,
                                 const int64_t *coord, const double *mult, const double *off, const double *Rp,
@@ -189,7 +189,8 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
     for (int64_t e = 0; e < m && full; e++) {
         int64_t p = 0;
         for (int64_t u = 0; u < R; u++)
-            for (int64_t v = u; v < R; v++, p++) coef[e * np + p] = (u == v ? 1.0 : 2.0) * Lam[e * R + u] * Lam[e * R + v];
+            for (int64_t v = u; v < R; v++, p++)
+                coef[e * np + p] = (u == v ? 1.0 : 2.0) * Lam[e * R + u] * Lam[e * R + v];
     }
     vd R0[9], o0[3] = {{0}}; /* the pose of S_0 */
     for (int j = 0; j < 9; j++) R0[j] = splat(j % 4 == 0 ? 1.0 : 0.0);
