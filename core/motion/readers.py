@@ -24,6 +24,7 @@ from tipover.core.model.payload import Payload
 from tipover.core.motion.bag_reader import read_bag
 from tipover.core.motion.bag_topics import bag_suffix_of_bytes, is_bag_path
 from tipover.core.motion.csv_reader import _read_csv
+from tipover.core.motion.file_arrays import read_file_samples
 from tipover.core.motion.filtering import DEFAULT_DERIVATIVES, DerivativeOptions
 from tipover.core.motion.json_reader import _read_json
 from tipover.core.motion.parquet_reader import PARQUET_MAGIC, _read_parquet
@@ -110,6 +111,11 @@ def read_trajectory(
         label = source or path.name
         if fmt is None:
             fmt = "bag" if is_bag_path(path) else _format_from_suffix(path, label)
+        if fmt in ("csv", "parquet") and not topics and path.is_file():
+            default_names = tuple(f"q{j + 1}" for j in range(n_joints))
+            samples = read_file_samples(path, fmt, joint_names=names or default_names, source=label)
+            if samples is not None:
+                return _complete(samples, limits, derivatives)
         buffer = pa.py_buffer(b"") if fmt == "bag" else _map_file(path, label)
     if topics and fmt != "bag":
         raise InputError("topics apply to ROS bags only", source=label, hint="remove --topic")

@@ -81,8 +81,14 @@ class TimelineStats:
         (N,), critical (N,) 0-based edge, margin_mm (N,) mm, weight N ((N,) or one number)."""
         k = int(np.argmin(alpha_hat))
         km = int(np.argmin(margin_mm))
-        mm = M * (1000.0 / np.asarray(weight, dtype=float).reshape(-1, 1))
-        kn, i = np.unravel_index(int(np.argmin(mm)), mm.shape)
+        w = np.asarray(weight, dtype=float)
+        if w.ndim == 0 or bool((w == w.flat[0]).all()):  # one weight: the smallest moment is the
+            kn, i = np.unravel_index(int(np.argmin(M)), M.shape)  # smallest margin, no (N, m) copy
+            nearest_mm = float(M[kn, i] * (1000.0 / float(w.flat[0])))
+        else:
+            mm = M * (1000.0 / w.reshape(-1, 1))
+            kn, i = np.unravel_index(int(np.argmin(mm)), mm.shape)
+            nearest_mm = float(mm[kn, i])
         return cls(
             samples=int(t.shape[0]),
             t_first=float(t[0]),
@@ -93,7 +99,7 @@ class TimelineStats:
             edge_at_min=int(critical[k] + 1),
             min_margin_mm=float(margin_mm[km]),
             t_min_margin_mm=float(t[km]),
-            nearest_mm=float(mm[kn, i]),
+            nearest_mm=nearest_mm,
             nearest_edge=int(i) + 1,
             t_nearest=float(t[kn]),
             intervals=tuple(unstable_intervals(t, alpha, critical)),
