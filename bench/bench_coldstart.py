@@ -16,6 +16,8 @@ environment holding no TIPOVER_/NUMBA_/PYTHON*/VIRTUAL_ENV variables:
 - ``analyze, 2nd run``: the same command again (the cache filled by the first);
 - ``warm-up, empty cache`` then ``analyze after warm-up``: ``tipover warm-up`` into another
   empty cache (what ``make`` and the Docker image do at set-up), then the analysis;
+  each of these four also as CPU time (user + system of the process and its threads: less
+  disturbed than the wall time by other work on a shared machine);
 - the service, fresh data directory, empty cache, and again with a cache warmed by
   ``tipover warm-up``: ``tipover serve`` started (the database migrated and an admin token
   made beforehand, untimed), the trajectory uploaded and its analysis submitted
@@ -34,6 +36,7 @@ import argparse
 import hashlib
 import os
 import platform
+import resource
 import shutil
 import subprocess
 import sys
@@ -96,23 +99,28 @@ def build_and_install(venv: Path, work: Path) -> str:
     return head
 
 
-def timed(cmd: list[str | Path], env: dict[str, str], cwd: Path) -> float:
+def timed(cmd: list[str | Path], env: dict[str, str], cwd: Path) -> tuple[float, float]:
+    """Wall time and CPU time (user + system, its threads included) of one command, s."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     sh(cmd, env=env, cwd=cwd, timeout=900)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def cli_series(venv: Path, csv: Path, scratch: Path) -> dict[str, float]:
     tipover = venv / "bin" / "tipover"
     analyze = [tipover, "analyze", csv, "--summary", scratch / "s.json"]
-    out: dict[str, float] = {}
+    runs: dict[str, tuple[float, float]] = {}
     env = clean_env(NUMBA_CACHE_DIR=str(scratch / "cache-a"))
-    out["analyze, empty cache"] = timed(analyze, env, scratch)
-    out["analyze, 2nd run"] = timed(analyze, env, scratch)
+    runs["analyze, empty cache"] = timed(analyze, env, scratch)
+    runs["analyze, 2nd run"] = timed(analyze, env, scratch)
     env = clean_env(NUMBA_CACHE_DIR=str(scratch / "cache-b"))
-    out["warm-up, empty cache"] = timed([tipover, "warm-up"], env, scratch)
-    out["analyze after warm-up"] = timed(analyze, env, scratch)
-    return out
+    runs["warm-up, empty cache"] = timed([tipover, "warm-up"], env, scratch)
+    runs["analyze after warm-up"] = timed(analyze, env, scratch)
+    out = {name: wall for name, (wall, _) in runs.items()}
+    return out | {f"{name} (CPU)": cpu for name, (_, cpu) in runs.items()}
 
 
 @contextmanager
