@@ -13,8 +13,8 @@ NODE_STAMP := static/node_modules/.installed
 
 # numba's compiled kernels, warmed at set-up (`tipover warm-up`: every kernel, every signature the
 # engine uses), so the first `make serve` / `make test` / `tipover analyze` compiles nothing. The
-# cache (core/__pycache__, or NUMBA_CACHE_DIR) is keyed on the kernel files' mtime and size: an
-# edit to one warms again here. (NUMBA_CACHE_DIR, when set, must be the same at run time.)
+# cache (core/__pycache__, or NUMBA_CACHE_DIR) is keyed on each kernel file's content (numba 0.68):
+# an edit to one warms again here. (NUMBA_CACHE_DIR, when set, must be the same at run time.)
 KERNEL_SOURCES := $(shell grep -rl --include='*.py' -e 'numba.njit' core)
 WARM_STAMP := $(VENV)/.kernels-warm
 

@@ -3,10 +3,12 @@ cache, for every signature the program uses, so that no later run compiles.
 
 numba compiles a ``cache=True`` kernel on its first call with a new *signature* (the types of
 its arguments: dtype, dimensions, layout and the read-only flag of every array) and keeps the
-machine code in ``__pycache__`` beside the source, or in ``NUMBA_CACHE_DIR``; the cache is
-keyed on the source file's modification time and size, so it holds until the package is
-reinstalled or a kernel file edited.  An empty cache costs the first analysis tens of seconds
-(README "The first run compiles the engine"); a warm one ~0.5 s of loading.
+machine code in ``__pycache__`` beside the source, or in ``NUMBA_CACHE_DIR``; an entry is keyed
+on the source file's path and content (a SHA-256 in numba 0.68, not its mtime: a copied tree
+keeps its cache), the signature and the CPU (name and features), so it holds until a kernel
+file is edited or the cache is used on another CPU model.  The engine's hot path is compiled
+ahead (C, :mod:`core.engine`); what numba still compiles (the band, Force-Angle/ZMP) costs its
+first use ~10 s on an empty cache, ~0.5 s of loading on a warm one.
 
 The warm-up does not call the kernels itself: it runs the engine's own entry points
 (:func:`core.analysis.analyze` with each kind of input, :func:`core.advisor.advice.advise`, the
