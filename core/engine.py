@@ -43,6 +43,8 @@ _SIGNATURES = {
     "tipover_mhs": [_I] * 3 + [_P] * 3 + [_I, _P, _D] + [_P] * 5,
     # n, x, s, c
     "tipover_sincos": [_I, _P, _P, _P],
+    # lo, hi, N, ncol, t, y, d1, d2
+    "tipover_differentiate": [_I] * 4 + [_P] * 4,
     "tipover_com": [_I] * 4 + [_P] * 8 + [_I] + [_P] * 6 + [_I, _P, _D, _P, _P, _P],
     # lo, hi, n, nb, q, qd, qdd, parent, kind, coord, mult, off, Rp, pp, w0, dw0, dv0, stride,
     # R, B, m, Lam, gram, nq, columns, scale, r, KT, aligned, TT, out

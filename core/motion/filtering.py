@@ -36,7 +36,7 @@ from typing import Any, Literal
 import numpy as np
 
 from tipover.core.errors import InputError
-from tipover.core.motion.differentiation import _apply_stencil, _stencil_weights
+from tipover.core.motion.differentiation import stencil_derivatives, stencil_points
 
 FILTER_ORDER = 4
 """Order of the Butterworth low-pass (run twice: forwards and backwards)."""
@@ -153,13 +153,13 @@ def complete_derivatives(
     if not missing:
         assert qd is not None and qdd is not None
         return q, qd, qdd, None
-    first, second = _stencil_weights(t)
     if qd is None:
-        qd = _apply_stencil(first, q)
-        qdd = _apply_stencil(second, q) if qdd is None else qdd
+        qd, d2 = stencil_derivatives(t, q, second=qdd is None)
+        qdd = d2 if qdd is None else qdd
     else:
-        qdd = _apply_stencil(first, qd)
-    return q, qd, qdd, f"{what} by {_lagrange(first.shape[0], 'sample times')}"
+        qdd, _ = stencil_derivatives(t, qd, second=False)
+    assert qd is not None and qdd is not None
+    return q, qd, qdd, f"{what} by {_lagrange(stencil_points(t.shape[0]), 'sample times')}"
 
 
 def _filtered(
@@ -194,13 +194,14 @@ def _filtered(
     def on_grid(y: np.ndarray) -> np.ndarray:
         return zero_phase_lowpass(_resample(t, y, t_grid), fs, fc, padlen=pad)
 
-    first, second = _stencil_weights(t_grid)
     qf = on_grid(q)
-    qdf = _apply_stencil(first, qf) if qd is None else on_grid(qd)
-    if qdd is not None:
-        qddf = on_grid(qdd)
-    else:
-        qddf = _apply_stencil(second, qf) if qd is None else _apply_stencil(first, qdf)
+    d1, d2 = stencil_derivatives(t_grid, qf, second=qdd is None) if qd is None else (on_grid(qd), None)
+    assert d1 is not None
+    qdf = d1
+    if qdd is None and qd is not None:
+        d2 = stencil_derivatives(t_grid, qdf, second=False)[0]
+    qddf = on_grid(qdd) if qdd is not None else d2
+    assert qddf is not None
     rule = f"fs / {CUTOFF_DIVISOR:g}" if cutoff == "auto" else "given"
     names = "q" + ("" if qd is None else ", qd") + ("" if qdd is None else ", qdd")
     method = (
@@ -209,7 +210,7 @@ def _filtered(
         f"spacing, {k_grid} points, interpolated linearly to it and back)"
     )
     q_out, qd_out, qdd_out = (_resample(t_grid, y, t) for y in (qf, qdf, qddf))
-    return q_out, qd_out, qdd_out, method, first.shape[0]
+    return q_out, qd_out, qdd_out, method, stencil_points(k_grid)
 
 
 def _resample(t_from: np.ndarray, y: np.ndarray, t_to: np.ndarray) -> np.ndarray:
