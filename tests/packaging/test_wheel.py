@@ -191,6 +191,7 @@ def test_the_sdist_has_what_the_wheel_is_built_from_and_no_npm_files(dist: Dist)
         names = {n.split("/", 1)[1] for n in t.getnames() if "/" in n}
     need = {"setup.py", "pyproject.toml", "MANIFEST.in", "static/package.json", "static/package-lock.json"}
     need |= {str(p.relative_to(ROOT)) for p in (ROOT / "alembic").rglob("*") if p.suffix in (".py", ".mako")}
+    need |= {str(p.relative_to(ROOT)) for p in (ROOT / "core" / "native").glob("*.[ch]")}  # the engine's C
     assert need <= names, sorted(need - names)
     assert not [n for n in names if n.startswith(("static/node_modules", "static/js/tests"))]
 
@@ -210,7 +211,10 @@ def test_the_wheel_holds_the_product_and_no_other_top_level_name(dist: Dist):
         return {str(p.relative_to(base)) for p in found if "__pycache__" not in p.parts}
 
     assert shipped("app") == checkout("app", "**/*.py")
-    assert shipped("core") == checkout("core", "**/*.py", "presets/*.json", "presets/examples/*")
+    # the engine's C kernels come compiled (core/native/ -> one library), not as source
+    engine = {n for n in shipped("core") if n.startswith("_engine.") and n.endswith(".so")}
+    assert len(engine) == 1, shipped("core")
+    assert shipped("core") - engine == checkout("core", "**/*.py", "presets/*.json", "presets/examples/*")
     assert shipped("alembic") == checkout("alembic", "env.py", "script.py.mako", "versions/*.py")
     static = shipped("static")
     own = checkout("static", "*.html", "css/*.css", "js/*.js", "js/pages/*.js")
