@@ -30,9 +30,9 @@ _CSV_ROWS = 65536
 
 class TimelineWriter:
     """Append timeline chunks (name -> (n,) columns, the same names every time) to ``path``;
-    ``compression``: the Parquet codec (zstd as :func:`core.motion.writers.write_timeline`)."""
+    ``compression``: the Parquet codec (lz4 as :func:`core.motion.writers.write_timeline`)."""
 
-    def __init__(self, path: str | os.PathLike[str], compression: str = "zstd") -> None:
+    def __init__(self, path: str | os.PathLike[str], compression: str = "lz4") -> None:
         self.compression = compression
         self.path = Path(path)
         self.suffix = self.path.suffix.lower()

@@ -307,9 +307,8 @@ def analyze_stream(
     compression: str = "lz4",
 ) -> dict[str, Any]:
     """Analyse the file chunk by chunk; write the timeline to ``out`` (.csv or .parquet, with the
-    Parquet codec ``compression``: lz4 writes twice as fast as the in-memory path's zstd, for
-    ~6 % more bytes; the table read back is the same) when given; return the summary (the keys and values of
-    :func:`core.analysis.analyze`'s).
+    Parquet codec ``compression``, lz4 as the in-memory path's) when given; return the summary
+    (the keys and values of :func:`core.analysis.analyze`'s).
 
     Raises InputError for a bad file (located as the whole-file reader locates it) and
     ValueError for what :func:`unsupported` lists; nothing is left at ``out`` then.

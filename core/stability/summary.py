@@ -173,9 +173,15 @@ def _limit_excursions(
 ) -> tuple[LimitExcursion, ...]:
     """Per coordinate: samples outside [lo - tol, hi + tol] and the largest excess."""
     out = []
-    for j, (lo, hi) in enumerate(system.tree.limits):
+    limits = system.tree.limits
+    inside = np.zeros(len(limits), dtype=bool)
+    if len(q) and len(limits):  # one pass for every column's extremes: most motions stay inside
+        inside = (q.min(axis=0) >= np.asarray(limits)[:, 0] - tol) & (
+            q.max(axis=0) <= np.asarray(limits)[:, 1] + tol
+        )
+    for j, (lo, hi) in enumerate(limits):
         qj = q[:, j]
-        outside = int(((qj < lo - tol) | (qj > hi + tol)).sum())
+        outside = 0 if inside[j] else int(((qj < lo - tol) | (qj > hi + tol)).sum())
         if not outside:  # the excess only matters where some sample is outside
             out.append(LimitExcursion(0, -np.inf, float(t[0]), float(qj[0])))
             continue
