@@ -59,7 +59,7 @@ PACKAGE_DATA = {
 # without them runs rounds each product, so two such CPUs may differ in the last bits.
 ENGINE = Extension(
     "tipover.core._engine",
-    sources=["core/native/module.c", "core/native/wrench.c", "core/native/derivatives.c", "core/native/variance.c"],
+    sources=["core/native/module.c", "core/native/wrench.c", "core/native/derivatives.c", "core/native/columns.c", "core/native/variance.c"],
     depends=["core/native/recursion.h"],
     extra_compile_args=["-O3", "-ffp-contract=fast", "-fno-math-errno", "-Wno-psabi", "-std=gnu11"],
     libraries=["m"],

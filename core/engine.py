@@ -43,6 +43,8 @@ _SIGNATURES = {
     "tipover_mhs": [_I] * 3 + [_P] * 3 + [_I, _P, _D] + [_P] * 5,
     # n, x, s, c
     "tipover_sincos": [_I, _P, _P, _P],
+    # N, n, x, lo, hi
+    "tipover_column_extremes": [_I, _I, _P, _P, _P],
     # lo, hi, N, ncol, t, y, d1, d2
     "tipover_differentiate": [_I] * 4 + [_P] * 4,
     "tipover_com": [_I] * 4 + [_P] * 8 + [_I] + [_P] * 6 + [_I, _P, _D, _P, _P, _P],
@@ -124,6 +126,16 @@ def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     s, c = np.empty_like(x), np.empty_like(x)
     _library().tipover_sincos(x.size, ptr(x), ptr(s), ptr(c))
     return s, c
+
+
+def column_extremes(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(min, max) of each column of x (N, n), N >= 1, in one pass over the rows."""
+    x = f64(x)
+    if x.ndim != 2 or x.shape[0] == 0:
+        raise ValueError(f"expected x of shape (N >= 1, n), got {x.shape}")
+    lo, hi = np.empty(x.shape[1]), np.empty(x.shape[1])
+    _library().tipover_column_extremes(x.shape[0], x.shape[1], ptr(x), ptr(lo), ptr(hi))
+    return lo, hi
 
 
 def ptr(a: np.ndarray) -> int:

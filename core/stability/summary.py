@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from tipover.core.engine import column_extremes
 from tipover.core.model.system import RobotSystem
 from tipover.core.model.tree import PRISMATIC
 from tipover.core.parameters.parameter_set import ParameterSet
@@ -173,12 +174,11 @@ def _limit_excursions(
 ) -> tuple[LimitExcursion, ...]:
     """Per coordinate: samples outside [lo - tol, hi + tol] and the largest excess."""
     out = []
-    limits = system.tree.limits
+    limits = np.asarray(system.tree.limits, dtype=float).reshape(-1, 2)
     inside = np.zeros(len(limits), dtype=bool)
     if len(q) and len(limits):  # one pass for every column's extremes: most motions stay inside
-        inside = (q.min(axis=0) >= np.asarray(limits)[:, 0] - tol) & (
-            q.max(axis=0) <= np.asarray(limits)[:, 1] + tol
-        )
+        q_min, q_max = column_extremes(q)
+        inside = (q_min >= limits[:, 0] - tol) & (q_max <= limits[:, 1] + tol)
     for j, (lo, hi) in enumerate(limits):
         qj = q[:, j]
         outside = 0 if inside[j] else int(((qj < lo - tol) | (qj > hi + tol)).sum())

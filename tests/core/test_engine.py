@@ -122,3 +122,14 @@ def test_shapes_are_checked(roberta, reference):
         engine.ptr(np.zeros((4, 4))[:, ::2])
     with pytest.raises(ValueError, match="threads must be >= 1"):
         engine.set_threads(0)
+
+
+def test_column_extremes_equal_numpy():
+    x = np.random.default_rng(7).normal(size=(1001, 7))
+    x[5, 2], x[9, 4] = -1e300, np.inf
+    lo, hi = engine.column_extremes(x)
+    assert np.array_equal(lo, x.min(axis=0)) and np.array_equal(hi, x.max(axis=0))
+    lo, hi = engine.column_extremes(x[:1])
+    assert np.array_equal(lo, x[0]) and np.array_equal(hi, x[0])
+    with pytest.raises(ValueError, match="expected x of shape"):
+        engine.column_extremes(np.zeros((0, 3)))
