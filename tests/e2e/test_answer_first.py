@@ -101,10 +101,17 @@ def test_the_answer_comes_first(page, server, browser, tmp_path):  # type: ignor
     n = 101
     still = analyse(server, "still_q0.csv", positions_csv(np.arange(n) * 0.01, np.zeros((n, 6))))
     assert still["status"] == "done" and still["verdict"] == "stable" and not still["flagged"], still
-    with server.api() as c:
-        items = c.get("/analyses?limit=200").json()["items"]
-    demo = sorted((x for x in items if x["status"] == "done" and x["id"] <= 4), key=lambda x: x["id"])
-    assert len(demo) == 4 and all(x["verdict"] == "unstable" for x in demo), demo
+    deadline = time.monotonic() + 180  # the demo's four analyses run beside it on a busy machine
+    while True:
+        with server.api() as c:
+            items = c.get("/analyses?limit=200").json()["items"]
+        demo = sorted((x for x in items if x["id"] <= 4), key=lambda x: x["id"])
+        if all(x["status"] in ("done", "failed") for x in demo) or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
+    assert [x["status"] for x in demo] == ["done"] * 4 and all(x["verdict"] == "unstable" for x in demo), [
+        (x["id"], x["status"], x.get("error")) for x in demo
+    ]
 
     page.login("vic")  # a viewer: the advice is computed with the analysis, so it sees it too
     bad: list[str] = []

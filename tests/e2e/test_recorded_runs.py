@@ -69,7 +69,7 @@ def analysis_shown(page: Page) -> dict:
     p = page.page
     p.wait_for_url(re.compile(r".*/analyses/\d+$"), timeout=60_000)
     p.wait_for_selector(".page-analysis[data-ready='1']", timeout=90_000)
-    analysis_id = int(p.url.rsplit("/", 1)[1])
+    analysis_id = int(re.search(r"/analyses/(\d+)", p.url).group(1))  # the page may add ?t=<cursor>
     with page.server.api() as c:
         return c.get(f"/analyses/{analysis_id}").json()
 
