@@ -40,13 +40,25 @@ def test_every_numba_dispatcher_of_core_is_defined_in_a_kernel_file():
     assert elsewhere == []
 
 
+INSPECTS_NUMBA = {"cli/warmup.py"}
+"""Files that import numba only to look at the kernels' dispatchers (``tipover warm-up`` lists what
+it compiled); they define no compiled function, which the test checks."""
+COMPILERS = {"njit", "jit", "vectorize", "guvectorize", "cfunc", "stencil", "generated_jit"}
+
+
 def test_no_other_core_file_uses_numba():
     """Also catches a compiled function defined inside a function or a module no one imports."""
     bad = []
     for path in CORE.rglob("*.py"):
         if path.parent == CORE and path.name in KERNEL_FILES:
             continue
-        for node in ast.walk(ast.parse(path.read_text())):
+        tree = ast.parse(path.read_text())
+        if str(path.relative_to(CORE)) in INSPECTS_NUMBA:
+            used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+            used |= {a.name for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) for a in n.names}
+            assert not used & COMPILERS, f"{path.relative_to(CORE)} compiles: {used & COMPILERS}"
+            continue
+        for node in ast.walk(tree):
             names = []
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
