@@ -326,18 +326,26 @@ def add_service_parsers(sub: argparse._SubParsersAction) -> None:  # type: ignor
     w.set_defaults(run=worker_command)
 
 
+def _not_migrated(e: BaseException) -> bool:
+    """Whether ``e`` is the service's NotMigratedError: its module (which imports FastAPI, ~1 s)
+    is loaded only by the commands that can raise it, not by ``tipover analyze``."""
+    errors = sys.modules.get("tipover.app.errors")
+    return errors is not None and isinstance(e, errors.NotMigratedError)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from pydantic import ValidationError
-
-    from tipover.app.errors import NotMigratedError
 
     args = build_parser(extra=(add_service_parsers,)).parse_args(argv)
     try:
         return run_guarded(args)
-    except NotMigratedError as e:
-        print(f"tipover: error: {e}", file=sys.stderr)
-        return EXIT_INPUT
-    except ValidationError as e:  # a TIPOVER_* setting: one line, not a traceback
+    except Exception as e:
+        if not (_not_migrated(e) or isinstance(e, ValidationError)):
+            raise
+        if _not_migrated(e):
+            print(f"tipover: error: {e}", file=sys.stderr)
+            return EXIT_INPUT
+        assert isinstance(e, ValidationError)  # a TIPOVER_* setting: one line, not a traceback
         if e.title != "Settings":
             raise
         for err in e.errors():

@@ -111,6 +111,8 @@ def run(name: str, N: int, args: Callable[[int, int], tuple]) -> None:
     the threads; raise MemoryError if a call could not allocate its buffers."""
     fn = getattr(_library(), name)
     parts = ranges(N)
+    if not parts:  # no samples
+        return
     if len(parts) == 1:
         codes = [fn(*args(*parts[0]))]
     else:

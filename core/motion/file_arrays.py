@@ -62,6 +62,7 @@ def _parquet(path: Path, joint_names: tuple[str, ...], source: str) -> _Samples 
             qd[rows] = piece.qd
         if qdd is not None and piece.qdd is not None:
             qdd[rows] = piece.qdd
+    pa.default_memory_pool().release_unused()  # the batches' memory back to the system
     return _Samples(t, q, qd, qdd, joint_names, src.source, src.locate)
 
 
@@ -100,6 +101,7 @@ def _csv(path: Path, joint_names: tuple[str, ...], source: str) -> _Samples | No
             arrays[quantity] = csv_reader._stack(table, group)
             table = table.drop_columns([c.name for c in group])  # its buffers go as the arrays come
     del table
+    pa.default_memory_pool().release_unused()  # back to the system, for the analysis's arrays
 
     def locate(i: int, quantity: str, j: int) -> dict[str, Any]:
         data = pa.memory_map(str(path)).read_buffer().slice(offset)  # only to name a bad sample's line

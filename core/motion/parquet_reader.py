@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
-import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from tipover.core.errors import InputError
@@ -49,7 +48,7 @@ def _read_parquet(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: st
                 hint="store every column as float64 (t in s, angles in rad)",
             )
         if column.null_count:
-            i = int(np.flatnonzero(pc.is_null(column).to_numpy(zero_copy_only=False))[0])
+            i = int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0])
             raise InputError(
                 "empty value (null)",
                 source=source,

@@ -59,6 +59,11 @@ def test_ranges_cover_the_samples_once_in_blocks_of_four():
             assert len(parts) <= max(1, N // engine.MIN_PER_THREAD)
 
 
+def test_no_samples_no_work(roberta, reference):
+    f = base_wrench(roberta, reference.p_std, np.zeros((0, 6)), np.zeros((0, 6)), np.zeros((0, 6)))
+    assert f.shape == (0, 6)
+
+
 def test_a_sample_gives_the_same_bits_in_any_lane(roberta, reference):
     """Shifting the samples by one moves each into another SIMD lane and block."""
     q, qd, qdd = _motion(6, 1001, seed=3)
