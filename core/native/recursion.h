@@ -75,12 +75,14 @@ static inline __attribute__((always_inline)) void sincos_v(vd x, vd *s_out, vd *
 
 /* x[0], x[stride], ... for nl <= VL lanes (0 in the others) */
 static inline __attribute__((always_inline)) vd gather(const double *x, int64_t stride, int64_t nl) {
-    vd out = {0};
+    double lanes[VL] = {0};
     if (nl == VL) {
-        for (int l = 0; l < VL; l++) out[l] = x[l * stride];
+        for (int l = 0; l < VL; l++) lanes[l] = x[l * stride];
     } else {
-        for (int64_t l = 0; l < nl; l++) out[l] = x[l * stride];
+        for (int64_t l = 0; l < nl; l++) lanes[l] = x[l * stride];
     }
+    vd out;
+    memcpy(&out, lanes, sizeof out);
     return out;
 }
 
@@ -309,6 +311,36 @@ static inline __attribute__((always_inline)) void link_wrench(const double *P, b
     cross3(w, Jw, t3);
     cross3(sv, b->dv, t4);
     for (int r = 0; r < 3; r++) b->n[r] = (Jdw[r] + t3[r]) + t4[r];
+}
+
+/* S_0's motion (w, dw, dv) for the block's lanes from its rows (B, 3): base_stride 1 (a row per
+ * sample, B = N) or 0 (one row for all); rad/s, rad/s^2, m/s^2 (dv with -g). */
+static inline __attribute__((always_inline)) void base_lanes(const double *w0, const double *dw0,
+                                                            const double *dv0, int64_t base_stride, int64_t k0,
+                                                            int64_t nl, vd *w, vd *dw, vd *dv) {
+    for (int j = 0; j < 3; j++) {
+        if (base_stride) {
+            w[j] = gather(w0 + 3 * k0 + j, 3, nl), dw[j] = gather(dw0 + 3 * k0 + j, 3, nl);
+            dv[j] = gather(dv0 + 3 * k0 + j, 3, nl);
+        } else {
+            w[j] = splat(w0[j]), dw[j] = splat(dw0[j]), dv[j] = splat(dv0[j]);
+        }
+    }
+}
+
+/* The per-call buffers of a kernel: one body's lanes per body (64-byte aligned for the vectors)
+ * and the placements' forms of Rp (nb, 9).  Returns 0, or -1 out of memory (nothing held then);
+ * free both with free(). */
+static inline int tree_buffers(int64_t nb, const double *Rp, body **bs, placement **pls) {
+    size_t n = (size_t)(nb > 0 ? nb : 1);
+    *bs = NULL;
+    *pls = malloc(n * sizeof(placement));
+    if (!*pls || posix_memalign((void **)bs, 64, n * sizeof(body))) {
+        free(*pls);
+        return -1;
+    }
+    for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, *pls + i);
+    return 0;
 }
 
 #endif

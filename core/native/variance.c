@@ -196,11 +196,8 @@ CLONES int64_t tipover_variance(int64_t lo, int64_t hi, int64_t n, int64_t nb, c
     for (int j = 0; j < 9; j++) R0[j] = splat(j % 4 == 0 ? 1.0 : 0.0);
     for (int64_t k0 = lo; k0 < hi; k0 += VL) {
         int64_t nl = hi - k0 < VL ? hi - k0 : VL;
-        vd w_0[3] = {{0}}, dw_0[3] = {{0}}, dv_0[3] = {{0}};
-        for (int64_t l = 0; l < nl; l++) {
-            int64_t row = 3 * (k0 + l) * base_stride;
-            for (int j = 0; j < 3; j++) w_0[j][l] = w0[row + j], dw_0[j][l] = dw0[row + j], dv_0[j][l] = dv0[row + j];
-        }
+        vd w_0[3], dw_0[3], dv_0[3]; /* S_0's motion */
+        base_lanes(w0, dw0, dv0, base_stride, k0, nl, w_0, dw_0, dv_0);
         for (int64_t i = 0; i < n_used; i++) {
             body *b = bs + i;
             vd v, acc;

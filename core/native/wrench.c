@@ -61,24 +61,13 @@ CLONES int64_t tipover_wrench_mhs(int64_t lo, int64_t hi, int64_t n, int64_t nb,
                                   const double *H, const double *c, int64_t c_stride, const double *inertia,
                                   double mm_per_nm, double *f, double *M, double *alpha_i, double *alpha,
                                   int64_t *crit, double *margin) {
-    body *bs = NULL;
-    placement *pls = malloc((size_t)(nb > 0 ? nb : 1) * sizeof(placement));
-    if (!pls || posix_memalign((void **)&bs, 64, (size_t)(nb > 0 ? nb : 1) * sizeof(body))) {
-        free(pls);
-        return -1;
-    }
-    for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, pls + i);
+    body *bs;
+    placement *pls;
+    if (tree_buffers(nb, Rp, &bs, &pls)) return -1;
     for (int64_t k0 = lo; k0 < hi; k0 += VL) {
         int64_t nl = hi - k0 < VL ? hi - k0 : VL;
         vd w_0[3], dw_0[3], dv_0[3]; /* S_0's motion */
-        for (int j = 0; j < 3; j++) {
-            if (base_stride) {
-                w_0[j] = gather(w0 + 3 * k0 + j, 3, nl), dw_0[j] = gather(dw0 + 3 * k0 + j, 3, nl);
-                dv_0[j] = gather(dv0 + 3 * k0 + j, 3, nl);
-            } else {
-                w_0[j] = splat(w0[j]), dw_0[j] = splat(dw0[j]), dv_0[j] = splat(dv0[j]);
-            }
-        }
+        base_lanes(w0, dw0, dv0, base_stride, k0, nl, w_0, dw_0, dv_0);
         for (int64_t i = 0; i < nb; i++) {
             body *b = bs + i;
             vd v, a;
@@ -118,13 +107,9 @@ CLONES int64_t tipover_com(int64_t lo, int64_t hi, int64_t n, int64_t nb, const 
                            const double *R_t_e, const double *p_t_e, const double *pay_first_e,
                            const double *pay_mass, int64_t pay_stride, const double *low_first_b, double low_mass,
                            const double *R_b_0, const double *p_b_0, double *com) {
-    body *bs = NULL;
-    placement *pls = malloc((size_t)(nb > 0 ? nb : 1) * sizeof(placement));
-    if (!pls || posix_memalign((void **)&bs, 64, (size_t)(nb > 0 ? nb : 1) * sizeof(body))) {
-        free(pls);
-        return -1;
-    }
-    for (int64_t i = 0; i < nb; i++) placement_form(Rp + 9 * i, pls + i);
+    body *bs;
+    placement *pls;
+    if (tree_buffers(nb, Rp, &bs, &pls)) return -1;
     double m_bodies = 0.0;
     for (int64_t i = 0; i < nb; i++) m_bodies += mass[i];
     vd R0[9], o0[3] = {{0}};
