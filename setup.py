@@ -59,8 +59,8 @@ PACKAGE_DATA = {
 # without them runs rounds each product, so two such CPUs may differ in the last bits.
 ENGINE = Extension(
     "tipover.core._engine",
-    sources=["core/native/module.c", "core/native/wrench.c", "core/native/derivatives.c", "core/native/columns.c", "core/native/variance.c"],
-    depends=["core/native/recursion.h"],
+    sources=[f"core/native/{name}.c" for name in ("module", "wrench", "variance", "derivatives", "columns")],
+    depends=["core/native/recursion.h"],  # the forward recursion every kernel inlines
     extra_compile_args=["-O3", "-ffp-contract=fast", "-fno-math-errno", "-Wno-psabi", "-std=gnu11"],
     libraries=["m"],
 )
