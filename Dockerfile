@@ -38,7 +38,8 @@ WORKDIR /home/tipover
 # Warm that cache here, in the final stage, as the runtime user, after the venv is in place:
 # numba keys an entry on the kernel source's path and content (/opt/venv/..., as copied above),
 # the argument types and the CPU, so the API's first analysis and each worker load the kernels
-# (~1 s) instead of compiling them (~1 min on 2 cores). The CPU: the entries are for the build
+# (~1 s) instead of compiling them (~12 s on 2 cores: the numba kernels left, the criteria and
+# the band; the engine itself is C, compiled into the wheel). The CPU: the entries are for the build
 # machine's; on a host with another CPU model each process compiles on first use (and caches
 # it in the same directory). For an image that loads on any x86-64 host, add
 # NUMBA_CPU_NAME=generic to the ENV above (built and run alike; kernels without AVX, slower).
