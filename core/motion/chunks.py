@@ -39,6 +39,7 @@ from tipover.core.motion.csv_reader import (
     _record_line,
     _stack,
 )
+from tipover.core.motion.parquet_reader import float_column, parquet_error
 from tipover.core.motion.trajectory import _QUANTITIES
 
 READ_BYTES = 16 << 20
@@ -199,26 +200,15 @@ class ChunkSource:
             )  # pre-buffering keeps every row group read
             rows = 0
             for batch in pf.iter_batches(batch_size=PARQUET_BATCH_ROWS):
-                floats = []
-                for name, column in zip(self.names, batch.columns, strict=True):
-                    if column.null_count:
-                        i = rows + int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0])
-                        raise InputError(
-                            "empty value (null)",
-                            source=self.source,
-                            column=name,
-                            field=f"rows[{i}]",
-                            hint="every value must be a number",
-                        )
-                    try:
-                        floats.append(column.cast(pa.float64()))
-                    except pa.ArrowInvalid as err:  # an integer beyond 2^53
-                        raise InputError(f"column {name!r}: {err}", source=self.source, column=name) from None
+                floats = [
+                    float_column(name, column, self.source, rows)
+                    for name, column in zip(self.names, batch.columns, strict=True)
+                ]
                 if batch.num_rows:
                     yield self._arrays(pa.Table.from_arrays(floats, names=self.names), rows)
                 rows += batch.num_rows
         except (pa.ArrowException, OSError) as err:
-            raise _parquet_error(err, self.source) from None
+            raise parquet_error(err, self.source) from None
 
 
 def open_chunks(
@@ -250,7 +240,7 @@ def open_chunks(
         try:
             pf = pq.ParquetFile(path)
         except (pa.ArrowException, OSError) as err:
-            raise _parquet_error(err, label) from None
+            raise parquet_error(err, label) from None
         schema = pf.schema_arrow
         names = list(schema.names)
         columns = _csv_columns(names, n, label, None, joint_names)
@@ -267,13 +257,4 @@ def open_chunks(
         f"cannot stream a {suffix or 'suffix-less'} file",
         source=label,
         hint="streaming reads .csv and .parquet files; analyse other formats in memory",
-    )
-
-
-def _parquet_error(err: BaseException, source: str) -> InputError:
-    detail = str(err).partition("\n")[0]
-    return InputError(
-        f"cannot read the Parquet file: {detail}",
-        source=source,
-        hint="is it a complete Parquet file? Write it with pyarrow, pandas or polars",
     )

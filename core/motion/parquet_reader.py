@@ -24,18 +24,41 @@ PARQUET_MAGIC = b"PAR1"
 """First (and last) four bytes of every Parquet file."""
 
 
+def parquet_error(err: BaseException, source: str) -> InputError:
+    """The error of a file pyarrow cannot read as Parquet (its first line of detail)."""
+    detail = str(err).partition("\n")[0]
+    return InputError(
+        f"cannot read the Parquet file: {detail}",
+        source=source,
+        hint="is it a complete Parquet file? Write it with pyarrow, pandas or polars",
+    )
+
+
+def float_column(name: str, column: pa.Array | pa.ChunkedArray, source: str, row0: int = 0) -> pa.Array:
+    """A numeric column as float64, or the error naming its first null (``rows[row0 + i]``) or
+    an integer beyond 2^53."""
+    if column.null_count:
+        i = row0 + int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0])
+        raise InputError(
+            "empty value (null)",
+            source=source,
+            column=name,
+            field=f"rows[{i}]",
+            hint="every value must be a number",
+        )
+    try:
+        return column.cast(pa.float64())
+    except pa.ArrowInvalid as err:  # an integer beyond 2^53
+        raise InputError(f"column {name!r}: {err}", source=source, column=name) from None
+
+
 def _read_parquet(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: str) -> _Samples:
     """Samples of a Parquet file's bytes; names as in the CSV header, every column a number type
     (integer or floating point, no nulls)."""
     try:
         table = pq.read_table(pa.BufferReader(buffer))
     except (pa.ArrowException, OSError) as err:
-        detail = str(err).partition("\n")[0]
-        raise InputError(
-            f"cannot read the Parquet file: {detail}",
-            source=source,
-            hint="is it a complete Parquet file? Write it with pyarrow, pandas or polars",
-        ) from None
+        raise parquet_error(err, source) from None
     names = list(table.column_names)
     columns = _csv_columns(names, len(joint_names), source, None, joint_names)
     floats = []
@@ -47,19 +70,7 @@ def _read_parquet(buffer: pa.Buffer, *, joint_names: tuple[str, ...], source: st
                 column=name,
                 hint="store every column as float64 (t in s, angles in rad)",
             )
-        if column.null_count:
-            i = int(np.flatnonzero(column.is_null().to_numpy(zero_copy_only=False))[0])
-            raise InputError(
-                "empty value (null)",
-                source=source,
-                column=name,
-                field=f"rows[{i}]",
-                hint="every value must be a number",
-            )
-        try:
-            floats.append(column.cast(pa.float64()))
-        except pa.ArrowInvalid as err:  # an integer beyond 2^53
-            raise InputError(f"column {name!r}: {err}", source=source, column=name) from None
+        floats.append(float_column(name, column, source))
     numbers = pa.Table.from_arrays(floats, names=names)
 
     def record(i: int) -> dict[str, Any]:
